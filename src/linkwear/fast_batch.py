@@ -285,18 +285,105 @@ def _dense_rest(nk, m, m0, rem, M, x, z, good, tiny):
             z[rem[m0 + i, 1], k] = y[i]
 
 
+# Rows of a chunk's scratch table S (rows, LANES): the per-design numbers the passes share. Rows from FSUM on
+# hold each pin's force sum, then each body's mass and inertia, then each bar's weight (see scratch_rows).
+(WORST, LO, HI, LIMIT, REACH, TINY, FPEAK, N_GOOD, N_ILL, T_PEAK, T_INT, E_DIFF, WORST_F, WORST_M,
+ G_CNT, G_XMIN, G_XMAX, G_Y, G_YY, G_V, G_VV, FSUM) = range(22)  # fmt: skip
+
+
+@_jit(inline=True)
+def scratch_rows(n_pin, n_body, n_bar):
+    """First rows of the masses, inertias and bar weights in S, and the number of rows."""
+    mass = FSUM + n_pin
+    return mass, mass + n_body, mass + 2 * n_body, mass + 2 * n_body + n_bar
+
+
+@_jit(inline=True)
+def _init(S, nk, n_pin):
+    """Start values of the shared rows (extremes at ±inf, sums at zero)."""
+    for r in range(FSUM + n_pin):
+        S[r, :nk] = 0.0
+    S[WORST, :nk] = S[LO, :nk] = S[G_XMIN, :nk] = np.inf
+    S[HI, :nk] = S[G_XMAX, :nk] = -np.inf
+
+
+@_jit
+def _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, n_pin,
+           n_body, ok, scal, S, P, V, A):
+    """Between pass 1 and pass 2: margin and mask, stance limit, mass model at angle 0, ill-angle threshold.
+
+    Returns whether any design of the chunk assembles (pass 2 is skipped when none does)."""
+    any_ok = False
+    for k in range(nk):
+        scal[c0 + k, 0] = S[WORST, k]
+        ok[c0 + k] = S[WORST, k] >= 0.0
+        any_ok = any_ok or ok[c0 + k]
+    if not any_ok:
+        return False
+    frac, thr = consts[6], consts[7]
+    for k in range(nk):
+        S[LIMIT, k] = S[LO, k] + frac * (S[HI, k] - S[LO, k])
+    r_mass, r_inertia, r_bar, _ = scratch_rows(n_pin, n_body, bars.shape[0])
+    mass, inertia, wbar = S[r_mass:r_inertia], S[r_inertia:r_bar], S[r_bar:r_bar + bars.shape[0]]
+    cm0 = np.empty((n_body, 2, nk))
+    _kin(0, nk, c0, theta, consts[0], ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, V, A,
+         np.full(nk, np.inf))
+    _mass_model(nk, c0, bars, n_body, consts[3], P, mass, inertia, wbar, cm0)
+    reach = S[REACH]
+    reach[:nk] = 0.0
+    for e in range(bars.shape[0]):
+        b = bars[e, 0]
+        for p in (bars[e, 1], bars[e, 2]):
+            for k in range(nk):
+                dx, dy = P[p, 0, k] - cm0[b, 0, k], P[p, 1, k] - cm0[b, 1, k]
+                reach[k] = max(reach[k], math.sqrt(dx * dx + dy * dy))
+    for k in range(nk):
+        S[TINY, k] = max(1.0, reach[k]) / thr
+    return True
+
+
+@_jit
+def _finish(c0, nk, n_t, consts, pins, ok, scal, per_pin, S, PHI, FM, E, DRIVE, LOADP, acc):
+    """Pass 3: what needs neighbouring angles (relative rotation, exact wear, power balance), then the summaries."""
+    omega, wear_k, r_pin = consts[0], consts[4], consts[5]
+    n_pin = pins.shape[0]
+    _wear(c0, nk, n_t, pins, PHI, FM, S[FSUM:FSUM + n_pin], S[N_GOOD], wear_k, r_pin, ok, per_pin, acc)
+    dt = 2.0 * math.pi / n_t / omega
+    pres, pmax = np.zeros(nk), np.zeros(nk)
+    for t in range(n_t):
+        tm, tp = t - 1 if t > 0 else n_t - 1, t + 1 if t + 1 < n_t else 0
+        for k in range(nk):
+            rate = (E[tp, k] - E[tm, k]) / (2.0 * dt)
+            pres[k] = max(pres[k], abs(DRIVE[t, k] - (rate - LOADP[t, k])))
+            pmax[k] = max(pmax[k], abs(DRIVE[t, k]))
+    for k in range(nk):
+        d = c0 + k
+        if not ok[d]:
+            continue
+        cnt = S[G_CNT, k]
+        ym, vm = S[G_Y, k] / cnt, S[G_V, k] / cnt
+        step = S[G_XMAX, k] - S[G_XMIN, k]
+        scal[d, 1], scal[d, 2], scal[d, 3] = cnt / n_t, step, S[HI, k] - (ym + S[LIMIT, k])
+        scal[d, 4] = math.sqrt(max(S[G_YY, k] / cnt - ym * ym, 0.0)) / step
+        scal[d, 5] = math.sqrt(max(S[G_VV, k] / cnt - vm * vm, 0.0)) / vm
+        scal[d, 6], scal[d, 7] = S[T_PEAK, k], S[T_INT, k] * 2.0 * math.pi / n_t
+        scal[d, 8] = S[E_DIFF, k] / S[T_PEAK, k]
+        scal[d, 9] = pres[k] / pmax[k]
+        scal[d, 10] = max(S[WORST_F, k], S[WORST_M, k] / S[REACH, k]) / S[FPEAK, k]
+        scal[d, 11] = S[N_ILL, k]
+
+
 @_jit
 def _chunk(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first, pins,
            foot, nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg, cl_ptr, cl,
-           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, PHI, FM, E, DRIVE, LOADP, M):
-    omega, load, grav, rho, wear_k, r_pin, frac, thr = consts[0], consts[1], consts[2], consts[3], consts[4], \
-        consts[5], consts[6], consts[7]
+           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, S, PHI, FM, E, DRIVE, LOADP, M):
+    omega, load, grav = consts[0], consts[1], consts[2]
     n_t, n_pin, n_nz, n_q = theta.shape[0], pins.shape[0], nz.shape[0], 3 * n_body
     n_pt = g_idx.shape[0] + 1 + kind.shape[0]
     L = nk  # lane count of this chunk (<= LANES): small batches allocate small arrays
     P, V, A = np.empty((n_pt, 2, L)), np.empty((n_pt, 2, L)), np.empty((n_pt, 2, L))
-    worst = np.full(L, np.inf)
-    lo, hi = np.full(L, np.inf), np.full(L, -np.inf)
+    _init(S, nk, n_pin)
+    worst, lo, hi = S[WORST], S[LO], S[HI]
     fp, fb = foot[0], foot[1]
     # pass 1: assembly margin and the foot's height range
     for t in range(n_t):
@@ -304,43 +391,20 @@ def _chunk(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, 
              False)
         for k in range(nk):
             lo[k], hi[k] = min(lo[k], P[fp, 1, k]), max(hi[k], P[fp, 1, k])
-    any_ok = False
-    for k in range(nk):
-        scal[c0 + k, 0] = worst[k]
-        ok[c0 + k] = worst[k] >= 0.0
-        any_ok = any_ok or ok[c0 + k]
-    if not any_ok:
+    if not _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, n_pin,
+                  n_body, ok, scal, S, P, V, A):
         return
-    limit = np.empty(L)
-    for k in range(nk):
-        limit[k] = lo[k] + frac * (hi[k] - lo[k])
-    mass, inertia, wbar = np.empty((n_body, L)), np.empty((n_body, L)), np.empty((bars.shape[0], L))
-    cm, phi, cm0 = np.empty((n_body, 3, 2, L)), np.empty((n_body, 3, L)), np.empty((n_body, 2, L))
-    _kin(0, nk, c0, theta, omega, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, V, A, worst)
-    _mass_model(nk, c0, bars, n_body, rho, P, mass, inertia, wbar, cm0)
-    reach = np.zeros(L)
-    for e in range(bars.shape[0]):
-        b = bars[e, 0]
-        for p in (bars[e, 1], bars[e, 2]):
-            for k in range(nk):
-                dx, dy = P[p, 0, k] - cm0[b, 0, k], P[p, 1, k] - cm0[b, 1, k]
-                reach[k] = max(reach[k], math.sqrt(dx * dx + dy * dy))
-    tiny = np.empty(L)
-    for k in range(nk):
-        tiny[k] = max(1.0, reach[k]) / thr
+    r_mass, r_inertia, r_bar, _ = scratch_rows(n_pin, n_body, bars.shape[0])
+    mass, inertia, wbar = S[r_mass:r_inertia], S[r_inertia:r_bar], S[r_bar:r_bar + bars.shape[0]]
+    cm, phi = np.empty((n_body, 3, 2, L)), np.empty((n_body, 3, L))
     # pass 2: statics and sums, angle by angle
     rhs, vals, lam, res = np.empty((n_q, L)), np.empty((n_nz, L)), np.empty((2 * n_pin + 1, L)), np.empty((n_q, L))
     x, z = np.empty((n_q, L)), np.empty((n_q, L))
     good, w, factor = np.empty(L, dtype=np.bool_), np.empty(L), np.empty(L)
-    fsum, fpeak = np.zeros((n_pin, L)), np.zeros(L)
-    n_good, n_ill = np.zeros(L), np.zeros(L)
-    t_peak, t_int, e_diff = np.zeros(L), np.zeros(L), np.zeros(L)
-    worst_f, worst_m = np.zeros(L), np.zeros(L)
-    g_cnt, g_xmin, g_xmax, g_y, g_yy, g_v, g_vv = np.zeros(L), np.full(L, np.inf), np.full(L, -np.inf), \
-        np.zeros(L), np.zeros(L), np.zeros(L), np.zeros(L)
     for t in range(n_t):
         _kin(t, nk, c0, theta, omega, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, V, A, worst)
-        _gait_sums(nk, P[fp, 0], P[fp, 1], V[fp, 0], limit, load, w, g_cnt, g_xmin, g_xmax, g_y, g_yy, g_v, g_vv)
+        _gait_sums(nk, P[fp, 0], P[fp, 1], V[fp, 0], S[LIMIT], load, w, S[G_CNT], S[G_XMIN], S[G_XMAX], S[G_Y],
+                   S[G_YY], S[G_V], S[G_VV])
         good[:nk] = True
         _bodies(nk, bars, wbar, first, P, V, A, cm, phi)
         for b in range(n_body):
@@ -363,34 +427,11 @@ def _chunk(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, 
                 for k in range(nk):
                     vals[e, k] = sg * (P[pt, 0, k] - cm[b, 0, 0, k])
         _solve(nk, vals, rhs, lam, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg,
-               cl_ptr, cl, rem_ptr, rem, zero_ptr, zero, M, x, z, good, tiny, factor)
+               cl_ptr, cl, rem_ptr, rem, zero_ptr, zero, M, x, z, good, S[TINY], factor)
         _after_solve(t, nk, n_body, n_pin, n_nz, nz, vals, lam, rhs, res, mass, inertia, cm, phi, P, V, fp, fb, w,
-                     grav, omega, crank_f[0], good, FM, fsum, fpeak, n_good, n_ill, t_peak, t_int, e_diff,
-                     worst_f, worst_m, E, DRIVE, LOADP)
-    # pass 3: what needs neighbouring angles, then the per-design numbers
-    _wear(c0, nk, n_t, pins, PHI, FM, fsum, n_good, wear_k, r_pin, ok, per_pin, M[0])
-    dt = 2.0 * math.pi / n_t / omega
-    pres, pmax = np.zeros(L), np.zeros(L)
-    for t in range(n_t):
-        tm, tp = t - 1 if t > 0 else n_t - 1, t + 1 if t + 1 < n_t else 0
-        for k in range(nk):
-            rate = (E[tp, k] - E[tm, k]) / (2.0 * dt)
-            pres[k] = max(pres[k], abs(DRIVE[t, k] - (rate - LOADP[t, k])))
-            pmax[k] = max(pmax[k], abs(DRIVE[t, k]))
-    for k in range(nk):
-        d = c0 + k
-        if not ok[d]:
-            continue
-        cnt = g_cnt[k]
-        ym, vm = g_y[k] / cnt, g_v[k] / cnt
-        step = g_xmax[k] - g_xmin[k]
-        scal[d, 1], scal[d, 2], scal[d, 3] = cnt / n_t, step, hi[k] - (ym + limit[k])
-        scal[d, 4] = math.sqrt(max(g_yy[k] / cnt - ym * ym, 0.0)) / step
-        scal[d, 5] = math.sqrt(max(g_vv[k] / cnt - vm * vm, 0.0)) / vm
-        scal[d, 6], scal[d, 7], scal[d, 8] = t_peak[k], t_int[k] * 2.0 * math.pi / n_t, e_diff[k] / t_peak[k]
-        scal[d, 9] = pres[k] / pmax[k]
-        scal[d, 10] = max(worst_f[k], worst_m[k] / reach[k]) / fpeak[k]
-        scal[d, 11] = n_ill[k]
+                     grav, omega, crank_f[0], good, FM, S[FSUM:FSUM + n_pin], S[FPEAK], S[N_GOOD], S[N_ILL],
+                     S[T_PEAK], S[T_INT], S[E_DIFF], S[WORST_F], S[WORST_M], E, DRIVE, LOADP)
+    _finish(c0, nk, n_t, consts, pins, ok, scal, per_pin, S, PHI, FM, E, DRIVE, LOADP, M[0])
 
 
 @_jit
@@ -471,11 +512,12 @@ def kernel(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
     PHI, FM = np.empty((n_t, n_body, LANES)), np.empty((n_t, n_pin, LANES))
     E, DRIVE, LOADP = np.empty((n_t, LANES)), np.empty((n_t, LANES)), np.empty((n_t, LANES))
     M = np.empty((n_q, n_q, LANES))
+    S = np.empty((scratch_rows(n_pin, n_body, bars.shape[0])[3], LANES))
     for c0 in range(start, stop, LANES):
         nk = min(LANES, stop - c0)
         _chunk(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first,
                pins, foot, nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg,
-               cl_ptr, cl, rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, PHI, FM, E, DRIVE, LOADP, M)
+               cl_ptr, cl, rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, S, PHI, FM, E, DRIVE, LOADP, M)
 
 
 @_jit
