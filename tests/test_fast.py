@@ -99,3 +99,57 @@ def test_assembly_margin_matches_kinematics(name, mode):
     kin = kinematics.solve(mech, lengths, mode, kinematics.crank_angles(181), 1.0)
     assert np.array_equal(ok, kin.assembles)
     assert np.allclose(margin, kin.margin, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name,mode", CASES)
+def test_generated_kernel_matches_generic_kernel(name, mode, monkeypatch):
+    # the generated kernel unrolls the generic kernel's plan with the same operations in the same order, so the
+    # two give the same bits (and the generic one agrees with the dense reference through the test above)
+    from linkwear import fast, fast_batch
+
+    mech, lengths = _designs(name, n=150, spread=0.04, seed=5)
+    s = Settings(method="fast", angles=121)
+    assert fast.batch_kernel(fast.make_plan(mech, mode)) is not fast_batch.kernel
+    generated = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
+    monkeypatch.setattr(fast, "GENERATED", False)
+    generic = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
+    assert generated.assembles.any() and np.array_equal(generated.assembles, generic.assembles)
+    for field in SUMMARY + ("energy_check", "newton_euler_residual", "n_ill"):
+        a, b = np.asarray(getattr(generated, field), float), np.asarray(getattr(generic, field), float)
+        assert np.array_equal(a, b, equal_nan=True), field
+
+
+def test_generated_kernels_are_written_once_to_the_cache_folder(tmp_path, monkeypatch):
+    from linkwear import fast, fast_codegen
+
+    monkeypatch.setenv("LINKWEAR_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(fast_codegen, "_MODULES", {})
+    monkeypatch.setattr(fast_codegen, "_KERNELS", {})
+    mech, lengths = _designs("fourbar", n=20)
+    plan = fast.make_plan(mech, "walker")
+    kernel = fast_codegen.batch_kernel(plan)
+    files = sorted(tmp_path.glob("linkwear_kernel_*.py"))
+    assert len(files) == 1 and files[0].read_text() == fast_codegen.source(plan.ints)
+    assert not list(tmp_path.glob("*.tmp"))
+    assert fast_codegen.batch_kernel(plan) is kernel  # no second file, no second import
+    assert len(list(tmp_path.glob("linkwear_kernel_*.py"))) == 1
+    # the file is all a new process needs: its text does not depend on the mode or the settings
+    jansen = load_mechanism("jansen")
+    assert fast_codegen.source(fast.make_plan(jansen, "paper").ints) == fast_codegen.source(
+        fast.make_plan(jansen, "strandbeest").ints)
+    result = evaluate(mech, lengths, assembly="walker", settings=Settings(method="fast", angles=90), traces=False)
+    assert result.assembles.all() and np.isfinite(result.wear_exact).all()
+
+
+def test_plans_the_generator_does_not_cover_run_on_the_generic_kernel(monkeypatch):
+    from linkwear import fast, fast_batch, fast_codegen
+
+    mech, lengths = _designs("fourbar", n=20)
+    plan = fast.make_plan(mech, "walker")
+    monkeypatch.setattr(fast_codegen, "_KERNELS", {})
+    monkeypatch.setattr(fast_codegen, "source", lambda ints: None)  # e.g. a block with a 3 x 3 remainder
+    assert fast.batch_kernel(plan) is fast_batch.kernel
+    s = Settings(method="fast", angles=90)
+    a = evaluate(mech, lengths, assembly="walker", settings=s, traces=False)
+    b = evaluate(mech, lengths, assembly="walker", settings=Settings(method="dense", angles=90))
+    _agree(a.wear_exact, b.wear_exact, "wear_exact")

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -319,14 +320,32 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
                       tr["crank_torque"], tr["energy_torque"], tr["ill"])  # fmt: skip
         _run_threads(kernel, tables + trace_args, n_design)
     else:
-        from . import fast_batch
-
         lanes = (_lanes_last(ground), radius, _lanes_last(steps))
-        _run_threads(fast_batch.kernel, tables[:2] + lanes + tables[5:] + zeros, n_design)
+        _run_threads(batch_kernel(plan), tables[:2] + lanes + tables[5:] + zeros, n_design)
     summary = {name: scal[:, n] for n, name in enumerate(SUMMARY_SCALARS)}
     summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})
     summary["ok"] = ok
     return summary, (tr if traces else None)
+
+
+GENERATED = os.environ.get("LINKWEAR_GENERATED", "1") != "0"
+"""Use the batch kernel generated for the mechanism (:mod:`linkwear.fast_codegen`); LINKWEAR_GENERATED=0 runs
+the generic table-driven kernel of :mod:`linkwear.fast_batch` instead (same plan, same numbers to rounding)."""
+
+
+def batch_kernel(plan: Plan):
+    """The summaries kernel for a plan: the generated one where it covers the plan, else the generic one."""
+    from . import fast_batch, fast_codegen
+
+    if GENERATED:
+        try:
+            function = fast_codegen.batch_kernel(plan)
+        except OSError as error:  # pragma: no cover - no writable cache folder at all
+            warnings.warn(f"linkwear: generated kernels unavailable ({error}); using the generic kernel", stacklevel=2)
+            function = None
+        if function is not None:
+            return function
+    return fast_batch.kernel
 
 
 def assembly_margin(mech: Mechanism, lengths: np.ndarray, assembly: str, angles: int):

@@ -1,0 +1,546 @@
+"""Kernels written out per mechanism: the batch kernel's hot loops as straight-line code for one plan.
+
+The generic lane kernel of :mod:`linkwear.fast_batch` reads the mechanism from integer tables, so every
+construction step, bar, matrix entry and elimination step is a short loop over the designs of a chunk: a few
+hundred loops per crank angle, each storing its result to memory for the next. Here the same plan is unrolled
+into Python source, one statement per operation, with the mechanism's indices and the constant entries of
+Φ_qᵀ (the ±1 of the force rows) folded in, so that a crank angle is a single loop over the designs whose values
+stay in registers and which the compiler turns into vector instructions as a whole. The arithmetic, and its
+order, is that of the generic kernel; the passes before and after the hot loops (pass-1 bookkeeping, mass
+model, wear, power balance, summaries) are the generic kernel's own functions.
+
+The source depends only on the plan's integer tables, not on the design, the assembly mode or the settings
+(branch signs, crank direction and the settings are arguments), so the Jansen leg's two modes share one
+kernel. It is written to a content-addressed file in a cache folder and imported from there, so numba caches
+its compiled form on disk like any other module: the first use of a new mechanism structure compiles it, and
+later runs load it. A plan the generator does not cover (a block left with a remaining system larger than
+2 x 2) returns None, and the caller runs the generic kernel.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from . import fast_batch
+from .fast_batch import FSUM, LANES, scratch_rows
+
+_TAN_PI_8 = math.tan(math.pi / 8)
+
+# rows of the shared scratch table S that the hot loops read and write (see fast_batch)
+_S = {name: getattr(fast_batch, name) for name in (
+    "WORST", "LO", "HI", "LIMIT", "TINY", "FPEAK", "N_GOOD", "N_ILL", "T_PEAK", "T_INT", "E_DIFF", "WORST_F",
+    "WORST_M", "G_CNT", "G_XMIN", "G_XMAX", "G_Y", "G_YY", "G_V", "G_VV")}  # fmt: skip
+
+
+class _Code:
+    """Python statements in a lane loop; a value is a float constant or the name of a local variable."""
+
+    def __init__(self, indent: str):
+        self.lines: list[str] = []
+        self.indent = indent
+        self.count = 0
+
+    def let(self, expr) -> str:
+        if isinstance(expr, float):
+            return expr
+        name = f"v{self.count}"
+        self.count += 1
+        self.lines.append(f"{self.indent}{name} = {expr}")
+        return name
+
+    def put(self, line: str):
+        self.lines.append(self.indent + line)
+
+    # arithmetic with the constants folded (x * 1, x * 0, x + 0, x / ±1, and constant pairs)
+    def add(self, a, b):
+        if _const(a) and _const(b):
+            return a + b
+        if _is(a, 0.0):
+            return b
+        if _is(b, 0.0):
+            return a
+        return self.let(f"{_s(a)} + {_s(b)}")
+
+    def sub(self, a, b):
+        if _const(a) and _const(b):
+            return a - b
+        if _is(b, 0.0):
+            return a
+        if _is(a, 0.0):
+            return self.neg(b)
+        return self.let(f"{_s(a)} - {_s(b)}")
+
+    def mul(self, a, b):
+        if _const(a) and _const(b):
+            return a * b
+        if _is(a, 0.0) or _is(b, 0.0):
+            return 0.0
+        if _is(a, 1.0):
+            return b
+        if _is(b, 1.0):
+            return a
+        if _is(a, -1.0):
+            return self.neg(b)
+        if _is(b, -1.0):
+            return self.neg(a)
+        return self.let(f"{_s(a)} * {_s(b)}")
+
+    def div(self, a, b):
+        if _const(a) and _const(b):
+            return a / b
+        if _is(b, 1.0):
+            return a
+        if _is(b, -1.0):
+            return self.neg(a)
+        return self.let(f"{_s(a)} / {_s(b)}")
+
+    def neg(self, a):
+        return -a if _const(a) else self.let(f"-{a}")
+
+    def absolute(self, a):
+        return abs(a) if _const(a) else self.let(f"abs({a})")
+
+
+def _const(a) -> bool:
+    return isinstance(a, float)
+
+
+def _is(a, value: float) -> bool:
+    return isinstance(a, float) and a == value
+
+
+def _s(a) -> str:
+    return repr(a) if isinstance(a, float) else a
+
+
+# ------------------------------------------------------------------------------------------------ pieces
+def _load(code, row: int) -> str:
+    return code.let(f"Wf[{row * LANES} + k]")
+
+
+def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
+    """Statements of fast_batch._circle_position (and _circle with ``rates``) for step n; returns its point."""
+    (x1, y1), (x2, y2) = P[i1], P[i2]
+    dx, dy = code.sub(x2, x1), code.sub(y2, y1)
+    dist = code.let(f"math.sqrt({dx} * {dx} + {dy} * {dy})")
+    if worst is not None:
+        m = code.let(f"min({r1} + {r2} - {dist}, {dist} - abs({r1} - {r2})) / ({r1} + {r2})")
+        code.put(f"{worst} = min({worst}, {m}) if {m} == {m} else {worst}")
+    inv = code.let(f"1.0 / {dist}")
+    along = code.let(f"({r1} * {r1} - {r2} * {r2} + {dist} * {dist}) * 0.5 * {inv}")
+    h2 = code.let(f"{r1} * {r1} - {along} * {along}")
+    height = code.let(f"sg{n} * math.sqrt({h2})")  # NaN where the circles miss (numpy error model)
+    ux, uy = code.let(f"{dx} * {inv}"), code.let(f"{dy} * {inv}")
+    x = code.let(f"{_s(x1)} + {along} * {ux} - {height} * {uy}")
+    y = code.let(f"{_s(y1)} + {along} * {uy} + {height} * {ux}")
+    if not rates:
+        return (x, y), None, None
+    a1x, a1y, a2x, a2y = code.sub(x, x1), code.sub(y, y1), code.sub(x, x2), code.sub(y, y2)
+    idet = code.let(f"1.0 / ({a1x} * {a2y} - {a1y} * {a2x})")
+    (v1x, v1y), (v2x, v2y) = V[i1], V[i2]
+    b1 = code.add(code.mul(a1x, v1x), code.mul(a1y, v1y))
+    b2 = code.add(code.mul(a2x, v2x), code.mul(a2y, v2y))
+    vx = code.let(f"({_s(code.sub(code.mul(b1, a2y), code.mul(b2, a1y)))}) * {idet}")
+    vy = code.let(f"({_s(code.sub(code.mul(a1x, b2), code.mul(a2x, b1)))}) * {idet}")
+    w1x, w1y, w2x, w2y = code.sub(vx, v1x), code.sub(vy, v1y), code.sub(vx, v2x), code.sub(vy, v2y)
+    (q1x, q1y), (q2x, q2y) = A[i1], A[i2]
+    e1 = code.sub(code.add(code.mul(a1x, q1x), code.mul(a1y, q1y)), code.let(f"{w1x} * {w1x} + {w1y} * {w1y}"))
+    e2 = code.sub(code.add(code.mul(a2x, q2x), code.mul(a2y, q2y)), code.let(f"{w2x} * {w2x} + {w2y} * {w2y}"))
+    ax = code.let(f"({_s(code.sub(code.mul(e1, a2y), code.mul(e2, a1y)))}) * {idet}")
+    ay = code.let(f"({_s(code.sub(code.mul(a1x, e2), code.mul(a2x, e1)))}) * {idet}")
+    return (x, y), (vx, vy), (ax, ay)
+
+
+def _attach(code, X, i1, i2, u, v):
+    """One of fast_batch._attach's three rows: the point fixed to the bar i1-i2, for positions or rates."""
+    rx, ry = code.sub(X[i2][0], X[i1][0]), code.sub(X[i2][1], X[i1][1])
+    ox = code.sub(code.add(X[i1][0], code.mul(u, rx)), code.mul(v, ry))
+    oy = code.add(code.add(X[i1][1], code.mul(u, ry)), code.mul(v, rx))
+    return ox, oy
+
+
+def _kinematics(code, ints, rows, rates: bool, worst):
+    """Every point's position (and velocity, acceleration) at the loop's crank angle (c, s)."""
+    g_idx, crank, kind, sp = ints["ground"], ints["crank"], ints["step_kind"], ints["step_p"]
+    n_pt = len(g_idx) + 1 + len(kind)
+    P, V, A = [None] * n_pt, [None] * n_pt, [None] * n_pt
+    for g, q in enumerate(g_idx):
+        P[q] = (_load(code, rows["ground"] + 2 * g), _load(code, rows["ground"] + 2 * g + 1))
+        V[q] = A[q] = (0.0, 0.0)
+    ctr, tip = int(crank[0]), int(crank[1])
+    r = _load(code, rows["radius"])
+    P[tip] = (code.let(f"{_s(P[ctr][0])} + {r} * c"), code.let(f"{_s(P[ctr][1])} + {r} * s"))
+    if rates:
+        V[tip] = (code.let(f"-direction * omega * {r} * s"), code.let(f"direction * omega * {r} * c"))
+        A[tip] = (code.let(f"-omega * omega * {r} * c"), code.let(f"-omega * omega * {r} * s"))
+    for n in range(len(kind)):
+        i1, i2, o = (int(v) for v in sp[n])
+        p1, p2 = _load(code, rows["steps"] + 2 * n), _load(code, rows["steps"] + 2 * n + 1)
+        if kind[n] == 0:
+            P[o], V[o], A[o] = _circle(code, n, P, V, A, i1, i2, p1, p2, rates, worst)
+        else:
+            dx, dy = code.sub(P[i2][0], P[i1][0]), code.sub(P[i2][1], P[i1][1])
+            length = code.let(f"math.sqrt({dx} * {dx} + {dy} * {dy})")
+            u, v = code.let(f"{p1} / {length}"), code.let(f"{p2} / {length}")
+            P[o] = _attach(code, P, i1, i2, u, v)
+            if rates:
+                V[o], A[o] = _attach(code, V, i1, i2, u, v), _attach(code, A, i1, i2, u, v)
+    return P, V, A
+
+
+def _atan2(code, y, x):
+    """fast_batch.atan2 unrolled (its series in Horner form with the coefficients as literals)."""
+    ax, ay = code.let(f"abs({x})"), code.let(f"abs({y})")
+    hi, lo = code.let(f"max({ax}, {ay})"), code.let(f"min({ax}, {ay})")
+    t = code.let(f"{lo} / {hi} if {hi} > 0.0 else 0.0")
+    big = code.let(f"{t} > {_TAN_PI_8!r}")
+    u = code.let(f"({t} - 1.0) / ({t} + 1.0) if {big} else {t}")
+    z = code.let(f"{u} / (1.0 + math.sqrt(1.0 + {u} * {u}))")
+    z2 = code.let(f"{z} * {z}")
+    p = repr(fast_batch._ATAN[12])
+    for n in range(11, -1, -1):
+        p = code.let(f"{p} * {z2} + {fast_batch._ATAN[n]!r}")
+    a = code.let(f"2.0 * {z} * {p} + ({math.pi / 4!r} if {big} else 0.0)")
+    a = code.let(f"{math.pi / 2!r} - {a} if {ay} > {ax} else {a}")
+    a = code.let(f"{math.pi!r} - {a} if {x} < 0.0 else {a}")
+    return code.let(f"-{a} if {y} < 0.0 else {a}")
+
+
+def _bodies(code, ints, rows, P, V, A):
+    """Centre-of-mass motion and φ, φ̇, φ̈ of every body (fast_batch._bodies)."""
+    bars, first = ints["bars"], ints["body_first"]
+    n_body = len(first)
+    cm = [[[0.0, 0.0] for _ in range(3)] for _ in range(n_body)]
+    for e, (b, p, q) in enumerate(bars):
+        w = _load(code, rows["wbar"] + e)
+        for j in range(2):
+            for level, X in enumerate((P, V, A)):
+                cm[b][level][j] = code.add(cm[b][level][j], code.let(f"{w} * ({_s(X[p][j])} + {_s(X[q][j])})"))
+    phi = []
+    for b in range(n_body):
+        p, q = (int(v) for v in first[b])
+        dx, dy = code.sub(P[q][0], P[p][0]), code.sub(P[q][1], P[p][1])
+        angle = _atan2(code, dy, dx)
+        vx, vy = code.sub(V[q][0], V[p][0]), code.sub(V[q][1], V[p][1])
+        ax, ay = code.sub(A[q][0], A[p][0]), code.sub(A[q][1], A[p][1])
+        sq = code.let(f"{dx} * {dx} + {dy} * {dy}")
+        cr = code.sub(code.mul(dx, vy), code.mul(dy, vx))
+        rate = code.div(cr, sq)
+        dd = code.let(f"({_s(code.sub(code.mul(dx, ay), code.mul(dy, ax)))}) / {sq}")
+        acc = code.let(f"{dd} - 2.0 * ({_s(code.add(code.mul(dx, vx), code.mul(dy, vy)))}) * {_s(cr)} / ({sq} * {sq})")
+        phi.append((angle, rate, acc))
+    return cm, phi
+
+
+def _solve(code, ints, vals, rhs):
+    """The plan's block elimination (fast_batch._solve) with its constant entries folded; returns λ."""
+    i = ints
+    lam = [None] * (int(i["blk_cols"].max()) + 1)
+    code.put("good = True")
+    for blk in range(len(i["blk_ptr"]) - 1):
+        r0, n = int(i["blk_ptr"][blk]), int(i["blk_ptr"][blk + 1] - i["blk_ptr"][blk])
+        x = [rhs[int(i["blk_rows"][r0 + a])] for a in range(n)]
+        M = {}
+        for a, b, v in i["ins"][i["in_ptr"][blk] : i["in_ptr"][blk + 1]]:
+            M[(int(a), int(b))] = vals[v]
+        for a, c, v in i["offs"][i["off_ptr"][blk] : i["off_ptr"][blk + 1]]:
+            x[a] = code.sub(x[a], code.mul(vals[v], lam[c]))
+        for s in range(int(i["pv_ptr"][blk]), int(i["pv_ptr"][blk + 1])):
+            f, c = (int(v) for v in i["pv"][s])
+            for r in i["tg"][i["tg_ptr"][s] : i["tg_ptr"][s + 1]]:
+                factor = code.div(M.get((r, c), 0.0), M[(f, c)])
+                x[r] = code.sub(x[r], code.mul(factor, x[f]))
+                for j in i["cl"][i["cl_ptr"][s] : i["cl_ptr"][s + 1]]:
+                    M[(r, j)] = code.sub(M.get((r, j), 0.0), code.mul(factor, M.get((f, j), 0.0)))
+        z = [None] * n
+        rest = [tuple(int(v) for v in e) for e in i["rem"][i["rem_ptr"][blk] : i["rem_ptr"][blk + 1]]]
+        if len(rest) == 1:
+            (i0, j0), = rest
+            pivot = M.get((i0, j0), 0.0)
+            code.put(f"good = good & (abs({_s(pivot)}) > tiny)")
+            z[j0] = code.div(x[i0], pivot)
+        elif len(rest) == 2:
+            (i0, j0), (i1, j1) = rest
+            a, b, c, d = (M.get(key, 0.0) for key in ((i0, j0), (i0, j1), (i1, j0), (i1, j1)))
+            det = code.sub(code.mul(a, d), code.mul(b, c))
+            big = code.let(f"max(max(abs({_s(a)}), abs({_s(b)})), max(abs({_s(c)}), abs({_s(d)})))")
+            code.put(f"good = good & (abs({_s(det)}) > tiny * {big})")
+            z[j0] = code.let(f"({_s(code.sub(code.mul(x[i0], d), code.mul(b, x[i1])))}) / {_s(det)}")
+            z[j1] = code.let(f"({_s(code.sub(code.mul(a, x[i1]), code.mul(c, x[i0])))}) / {_s(det)}")
+        elif len(rest) > 2:
+            return None
+        for s in range(int(i["pv_ptr"][blk + 1]) - 1, int(i["pv_ptr"][blk]) - 1, -1):
+            f, c = (int(v) for v in i["pv"][s])
+            value = x[f]
+            for j in i["cl"][i["cl_ptr"][s] : i["cl_ptr"][s + 1]]:
+                value = code.sub(value, code.mul(M.get((f, j), 0.0), z[j]))
+            z[c] = code.div(value, M[(f, c)])
+        for j in range(n):
+            lam[int(i["blk_cols"][r0 + j])] = z[j]
+    return lam
+
+
+def _acc(code, field: str, row: int, expr: str):
+    """Update a per-design accumulator row of S: ``expr`` uses ``{a}`` for its current value."""
+    code.put(f"Wf[{row * LANES} + k] = " + expr.format(a=f"Wf[{row * LANES} + k]"))
+
+
+def _pass2(code, ints, rows, out):
+    """Statements of one crank angle of pass 2 (kinematics, gait sums, statics, forces, energy, checks)."""
+    S = _S
+    P, V, A = _kinematics(code, ints, rows, True, None)
+    fp, fb = (int(v) for v in ints["foot"])
+    xf, yf, vfx = P[fp][0], P[fp][1], V[fp][0]
+    limit = _load(code, S["LIMIT"])
+    st = code.let(f"{yf} <= {limit}")
+    w = code.let(f"load if {st} else 0.0")
+    _acc(code, "cnt", S["G_CNT"], f"{{a}} + (1.0 if {st} else 0.0)")
+    _acc(code, "xmin", S["G_XMIN"], f"min({{a}}, {xf}) if {st} else {{a}}")
+    _acc(code, "xmax", S["G_XMAX"], f"max({{a}}, {xf}) if {st} else {{a}}")
+    dy = code.let(f"{yf} - {limit}")
+    _acc(code, "y", S["G_Y"], f"{{a}} + ({dy} if {st} else 0.0)")
+    _acc(code, "yy", S["G_YY"], f"{{a}} + ({dy} * {dy} if {st} else 0.0)")
+    _acc(code, "v", S["G_V"], f"{{a}} + (abs({vfx}) if {st} else 0.0)")
+    _acc(code, "vv", S["G_VV"], f"{{a}} + ({vfx} * {vfx} if {st} else 0.0)")
+    cm, phi = _bodies(code, ints, rows, P, V, A)
+    n_body = len(phi)
+    mass = [_load(code, rows["mass"] + b) for b in range(n_body)]
+    inertia = [_load(code, rows["inertia"] + b) for b in range(n_body)]
+    rhs = []
+    for b in range(n_body):
+        rhs.append(code.let(f"-{mass[b]} * {_s(cm[b][2][0])}"))
+        rhs.append(code.let(f"-{mass[b]} * grav - {mass[b]} * {_s(cm[b][2][1])}"))
+        rhs.append(code.let(f"-{inertia[b]} * {phi[b][2]}"))
+        code.put(f"Ot[{(out['phi'] + b) * LANES} + k] = {phi[b][0]}")
+    rhs[3 * fb + 1] = code.let(f"{rhs[3 * fb + 1]} + {w}")
+    arm_x = code.sub(xf, cm[fb][0][0])
+    rhs[3 * fb + 2] = code.let(f"{rhs[3 * fb + 2]} + {_s(arm_x)} * {w}")
+    vals = []
+    for _r, _c, kd, sg, pt, b in ints["nz"]:
+        if kd == 0:
+            vals.append(float(sg))
+        elif kd == 1:
+            vals.append(code.mul(float(-sg), code.sub(P[pt][1], cm[b][0][1])))
+        else:
+            vals.append(code.mul(float(sg), code.sub(P[pt][0], cm[b][0][0])))
+    code.put(f"tiny = Wf[{S['TINY'] * LANES} + k]")
+    lam = _solve(code, ints, vals, rhs)
+    if lam is None:
+        return False
+    # forces, torque, energy and the Newton-Euler residual (fast_batch._after_solve)
+    res = [0.0] * (3 * n_body)
+    for e, (r, c, *_rest) in enumerate(ints["nz"]):
+        res[r] = code.add(res[r], code.mul(vals[e], lam[c]))
+    n_pin = len(ints["pins"])
+    for p in range(n_pin):
+        f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
+        code.put(f"Ot[{(out['fm'] + p) * LANES} + k] = {f}")
+        _acc(code, "fpeak", S["FPEAK"], f"max({{a}}, {f})")
+        _acc(code, "fsum", FSUM + p, f"{{a}} + ({f} if good else 0.0)")
+    kin, app, energy = 0.0, 0.0, 0.0
+    for b in range(n_body):
+        (vx, vy), (ax, ay) = cm[b][1], cm[b][2]
+        rate, acc = phi[b][1], phi[b][2]
+        m, inr = mass[b], inertia[b]
+        kin = code.add(kin, code.let(f"{m} * ({_s(code.add(code.mul(vx, ax), code.mul(vy, ay)))}) + "
+                                     f"{inr} * {_s(rate)} * {acc}"))
+        app = code.add(app, code.let(f"-{m} * grav * {_s(vy)}"))
+        energy = code.add(energy, code.let(f"0.5 * {m} * ({_s(code.add(code.mul(vx, vx), code.mul(vy, vy)))}) + "
+                                           f"0.5 * {inr} * ({_s(rate)} * {_s(rate)})"))
+        energy = code.add(energy, code.let(f"grav * {m} * {_s(cm[b][0][1])}"))
+        fx, fy = code.sub(res[3 * b], rhs[3 * b]), code.sub(res[3 * b + 1], rhs[3 * b + 1])
+        rf = code.let(f"math.sqrt({_s(fx)} * {_s(fx)} + {_s(fy)} * {_s(fy)})")
+        _acc(code, "worst_f", S["WORST_F"], f"max({{a}}, {rf})")
+        _acc(code, "worst_m", S["WORST_M"], f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
+    _acc(code, "n_good", S["N_GOOD"], "{a} + (1.0 if good else 0.0)")
+    _acc(code, "n_ill", S["N_ILL"], "{a} + (0.0 if good else 1.0)")
+    tau = code.let(f"-direction * {_s(lam[2 * n_pin])}")
+    _acc(code, "t_peak", S["T_PEAK"], f"max({{a}}, abs({tau}))")
+    _acc(code, "t_int", S["T_INT"], f"{{a}} + {tau}")
+    applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
+    e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
+    _acc(code, "e_diff", S["E_DIFF"], f"max({{a}}, abs({e_tau} - {tau}))")
+    code.put(f"Ot[{out['energy'] * LANES} + k] = {_s(energy)}")
+    code.put(f"Ot[{(out['energy'] + 1) * LANES} + k] = {tau} * omega")
+    code.put(f"Ot[{(out['energy'] + 2) * LANES} + k] = {w} * {_s(V[fp][1])}")
+    return True
+
+
+def _pass1(code, ints, rows):
+    """Statements of one crank angle of pass 1: positions, the worst step margin, the foot's height range."""
+    S = _S
+    code.put(f"worst = Wf[{S['WORST'] * LANES} + k]")
+    P, _, _ = _kinematics(code, ints, rows, False, "worst")
+    code.put(f"Wf[{S['WORST'] * LANES} + k] = worst")
+    yf = P[int(ints["foot"][0])][1]
+    _acc(code, "lo", S["LO"], f"min({{a}}, {yf})")
+    _acc(code, "hi", S["HI"], f"max({{a}}, {yf})")
+
+
+# ------------------------------------------------------------------------------------------------ source
+_TEMPLATE = '''\
+# Generated by linkwear.fast_codegen for one mechanism structure; do not edit (regenerated when stale).
+import math
+
+import numpy as np
+from numba import njit
+
+from linkwear.fast_batch import _finish, _init, _setup
+
+LANES = {lanes}
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def kernel(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first, pins, foot,
+           nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg, cl_ptr, cl,
+           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, start, stop):
+    n_t = theta.shape[0]
+    omega, load, grav = consts[0], consts[1], consts[2]
+    direction, phase = crank_f[0], crank_f[1]
+{signs}
+    CS, SN = np.empty(n_t), np.empty(n_t)
+    for t in range(n_t):
+        CS[t], SN[t] = math.cos(direction * theta[t] + phase), math.sin(direction * theta[t] + phase)
+    W = np.empty(({n_rows}, LANES))
+    Wf = W.reshape({n_rows} * LANES)
+    S = W[:{n_s}]
+    OUT = np.empty((n_t, {n_out} * LANES))
+    O3 = OUT.reshape((n_t, {n_out}, LANES))
+    P, V, A = np.empty(({n_pt}, 2, LANES)), np.empty(({n_pt}, 2, LANES)), np.empty(({n_pt}, 2, LANES))
+    acc = np.empty((4, LANES))
+    for c0 in range(start, stop, LANES):
+        nk = min(LANES, stop - c0)
+        _init(S, nk, {n_pin})
+        for k in range(nk):
+            d = c0 + k
+{copy}
+        # pass 1: positions, assembly margin, the foot's height range
+        for t in range(n_t):
+            c, s = CS[t], SN[t]
+            for k in range(nk):
+{pass1}
+        if not _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars,
+                      {n_pin}, n_body, ok, scal, S, P, V, A):
+            continue
+        # pass 2: kinematics with rates, statics, forces, torque, energy and gait sums, angle by angle
+        for t in range(n_t):
+            c, s = CS[t], SN[t]
+            Ot = OUT[t]
+            for k in range(nk):
+{pass2}
+        _finish(c0, nk, n_t, consts, pins, ok, scal, per_pin, S, O3[:, 0:{n_body}], O3[:, {fm0}:{fm1}],
+                O3[:, {e_row}], O3[:, {e_row} + 1], O3[:, {e_row} + 2], acc)
+'''
+
+
+def source(ints: dict) -> str | None:
+    """The kernel module's source for a plan's integer tables, or None when the plan is not covered."""
+    n_pin, n_body, n_bar = len(ints["pins"]), len(ints["body_first"]), len(ints["bars"])
+    _, _, _, n_s = scratch_rows(n_pin, n_body, n_bar)
+    r_mass, r_inertia, r_bar, _ = scratch_rows(n_pin, n_body, n_bar)
+    n_ground, n_step = len(ints["ground"]), len(ints["step_kind"])
+    rows = {"mass": r_mass, "inertia": r_inertia, "wbar": r_bar, "ground": n_s}
+    rows["radius"] = rows["ground"] + 2 * n_ground
+    rows["steps"] = rows["radius"] + 1
+    n_rows = rows["steps"] + 2 * n_step
+    out = {"phi": 0, "fm": n_body, "energy": n_body + n_pin}
+    inner = " " * 16
+    copy = _Code(" " * 12)
+    for g in range(n_ground):
+        for j in range(2):
+            copy.put(f"Wf[{(rows['ground'] + 2 * g + j) * LANES} + k] = ground[{g}, {j}, d]")
+    copy.put(f"Wf[{rows['radius'] * LANES} + k] = radius[d]")
+    for n in range(n_step):
+        for j in range(2):
+            copy.put(f"Wf[{(rows['steps'] + 2 * n + j) * LANES} + k] = steps[{n}, {j}, d]")
+    one = _Code(inner)
+    _pass1(one, ints, rows)
+    two = _Code(inner)
+    if not _pass2(two, ints, rows, out):
+        return None
+    return _TEMPLATE.format(
+        lanes=LANES, signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass",
+        n_rows=n_rows, n_s=n_s, n_out=out["energy"] + 3, n_pt=n_ground + 1 + n_step, n_pin=n_pin,
+        copy="\n".join(copy.lines), pass1="\n".join(one.lines), pass2="\n".join(two.lines), n_body=n_body,
+        fm0=out["fm"], fm1=out["fm"] + n_pin, e_row=out["energy"],
+    )
+
+
+# ------------------------------------------------------------------------------------------------ loading
+_KERNELS: dict = {}
+
+
+def batch_kernel(plan):
+    """The generated batch kernel for a plan (same arguments as fast_batch.kernel), or None if not covered."""
+    key = id(plan)
+    hit = _KERNELS.get(key)
+    if hit is not None and hit[0] is plan:
+        return hit[1]
+    text = source(plan.ints)
+    function = None if text is None else _import(text).kernel
+    if len(_KERNELS) > 64:
+        _KERNELS.clear()
+    _KERNELS[key] = (plan, function)
+    return function
+
+
+_MODULES: dict = {}
+
+
+def _import(text: str):
+    """Write the source to a content-addressed file in the cache folder (once) and import it."""
+    digest = hashlib.sha256((text + _stamp()).encode()).hexdigest()[:20]
+    if digest in _MODULES:
+        return _MODULES[digest]
+    name = f"linkwear_kernel_{digest}"
+    path = cache_dir() / f"{name}.py"
+    if not path.exists():
+        handle, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(handle, "w") as stream:
+            stream.write(text)
+        os.replace(tmp, path)  # atomic: a process reading the folder never sees half a file
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    _MODULES[digest] = module
+    return module
+
+
+_STAMP: list = []
+
+
+def _stamp() -> str:
+    """What a generated file's compiled form depends on besides its own text: the code it calls, numba."""
+    if not _STAMP:
+        import numba
+
+        parts = [Path(fast_batch.__file__).read_bytes(), Path(__file__).read_bytes(), numba.__version__.encode()]
+        _STAMP.append(hashlib.sha256(b"\0".join(parts)).hexdigest())
+    return _STAMP[0]
+
+
+def cache_dir() -> Path:
+    """Where generated kernels live: $LINKWEAR_CACHE_DIR, else the user cache folder, else a temp folder."""
+    candidates = []
+    if os.environ.get("LINKWEAR_CACHE_DIR"):
+        candidates.append(Path(os.environ["LINKWEAR_CACHE_DIR"]))
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    candidates.append(Path(base) / "linkwear" / "kernels")
+    candidates.append(Path(tempfile.gettempdir()) / f"linkwear-{os.getuid() if hasattr(os, 'getuid') else 0}")
+    for folder in candidates:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            probe = folder / f".probe-{os.getpid()}"
+            probe.write_text("")
+            probe.unlink()
+            return folder
+        except OSError:
+            continue
+    raise OSError("no writable folder for linkwear's generated kernels (set LINKWEAR_CACHE_DIR)")
