@@ -39,9 +39,10 @@ def _tree_rss(proc) -> int:
     return total
 
 
-def run(out: Path, *, quick: bool, workers: int) -> dict:
+def run(out: Path, *, quick: bool, workers: int | None) -> dict:
     """Run ``linkwear reproduce`` once into ``out``; return the wall time [s], peak memory [MB] and stage times."""
-    cmd = [sys.executable, "-m", "linkwear.cli", "reproduce", "--out", str(out), "--workers", str(workers)]
+    cmd = [sys.executable, "-m", "linkwear.cli", "reproduce", "--out", str(out)]
+    cmd += [] if workers is None else ["--workers", str(workers)]
     cmd += ["--quick"] if quick else []
     env = dict(os.environ, LINKWEAR_PROGRESS="0")
     start = time.perf_counter()
@@ -80,7 +81,8 @@ def _watch(child) -> int | None:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the --quick recipe instead of the paper's settings")
-    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes (default: none, as `linkwear reproduce` runs by default)")
     parser.add_argument("--out", default=None, help="output folder (default: a temporary folder, then removed)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -96,7 +98,8 @@ def main(argv=None):
         return
     tree = result["peak_rss_process_tree_MB"]
     largest = result["peak_rss_largest_process_MB"]
-    print(f"linkwear reproduce ({'quick' if args.quick else 'full'} settings, {args.workers} worker(s), "
+    workers = "serial" if args.workers is None else f"{args.workers} worker(s)"
+    print(f"linkwear reproduce ({'quick' if args.quick else 'full'} settings, {workers}, "
           f"{result['cpus']} CPUs): {result['wall_s']:.1f} s wall; peak RSS {largest:.0f} MB (largest process)"
           + ("" if tree is None else f", {tree:.0f} MB (whole process tree)"))  # fmt: skip
     for name, seconds in result["stages_s"].items():

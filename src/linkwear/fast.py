@@ -6,8 +6,10 @@ decomposition of its sparsity pattern: a maximum matching, then strongly connect
 order). For a leg built of dyads the blocks are the dyads' statics, 3 x 3 to 6 x 6; inside each block the
 constant ±1 force rows are eliminated with pivots fixed in advance, which leaves a 2 x 2 system per dyad, so the
 per-angle work is O(bodies). :func:`run` evaluates a batch: with traces, one design at a time in the kernel
-below; without (as every study calls it), 128 designs at a time in the vector lanes of
-:mod:`linkwear.fast_batch`. Both run on threads over slices of the batch.
+below; without (as every study calls it), 128 designs at a time in vector lanes, by the kernel that
+:mod:`linkwear.fast_codegen` writes out for the mechanism's plan (the generic, table-driven
+:mod:`linkwear.fast_batch` kernel where the generator does not cover a plan, or with LINKWEAR_GENERATED=0).
+All run on threads over slices of the batch.
 
 The block-triangular solve is exact (it is Gaussian elimination in a different order), so the fast path agrees
 with the reference to rounding; `tests/test_fast.py` asserts agreement to 1e-9 relative. Two outputs differ by

@@ -8,6 +8,10 @@ so the compiler turns it into vector instructions. The only transcendental funct
 crank's sine and cosine, which all designs share, and an arctangent, which :func:`atan2` computes with
 arithmetic alone (range reduction and a series accurate to a few units in the last place).
 
+:mod:`linkwear.fast_codegen` unrolls this kernel's pass 1 and pass 2 for one plan into straight-line code (the
+default, about twice as fast); it calls :func:`_init`, :func:`_setup` and :func:`_finish` from here, and gives
+the same bits. This table-driven kernel runs any plan, including those the generator does not cover.
+
 Three passes per chunk: (1) kinematics for the assembly margin and the foot's height range (the stance
 threshold), (2) kinematics, statics, forces, torque, energy and gait sums angle by angle, (3) per design, the
 cycle quantities that need neighbouring angles: relative rotation, exact wear and the power balance.
@@ -345,9 +349,15 @@ def _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, 
 @_jit
 def _finish(c0, nk, n_t, consts, pins, ok, scal, per_pin, S, PHI, FM, E, DRIVE, LOADP, acc):
     """Pass 3: what needs neighbouring angles (relative rotation, exact wear, power balance), then the summaries."""
-    omega, wear_k, r_pin = consts[0], consts[4], consts[5]
     n_pin = pins.shape[0]
-    _wear(c0, nk, n_t, pins, PHI, FM, S[FSUM:FSUM + n_pin], S[N_GOOD], wear_k, r_pin, ok, per_pin, acc)
+    _wear(c0, nk, n_t, pins, PHI, FM, S[FSUM:FSUM + n_pin], S[N_GOOD], consts[4], consts[5], ok, per_pin, acc)
+    _summaries(c0, nk, n_t, consts, ok, scal, S, E, DRIVE, LOADP)
+
+
+@_jit
+def _summaries(c0, nk, n_t, consts, ok, scal, S, E, DRIVE, LOADP):
+    """The power balance (it needs neighbouring angles' energy), then every per-design scalar of the chunk."""
+    omega = consts[0]
     dt = 2.0 * math.pi / n_t / omega
     pres, pmax = np.zeros(nk), np.zeros(nk)
     for t in range(n_t):

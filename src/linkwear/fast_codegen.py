@@ -291,7 +291,7 @@ def _acc(code, field: str, row: int, expr: str):
     code.put(f"Wf[{row * LANES} + k] = " + expr.format(a=f"Wf[{row * LANES} + k]"))
 
 
-def _pass2(code, ints, rows, out):
+def _pass2(code, ints, rows):
     """Statements of one crank angle of pass 2 (kinematics, gait sums, statics, forces, energy, checks)."""
     S = _S
     P, V, A = _kinematics(code, ints, rows, True, None)
@@ -317,7 +317,7 @@ def _pass2(code, ints, rows, out):
         rhs.append(code.let(f"-{mass[b]} * {_s(cm[b][2][0])}"))
         rhs.append(code.let(f"-{mass[b]} * grav - {mass[b]} * {_s(cm[b][2][1])}"))
         rhs.append(code.let(f"-{inertia[b]} * {phi[b][2]}"))
-        code.put(f"Ot[{(out['phi'] + b) * LANES} + k] = {phi[b][0]}")
+        code.put(f"Ot[{b * LANES} + k] = {phi[b][0]}")
     rhs[3 * fb + 1] = code.let(f"{rhs[3 * fb + 1]} + {w}")
     arm_x = code.sub(xf, cm[fb][0][0])
     rhs[3 * fb + 2] = code.let(f"{rhs[3 * fb + 2]} + {_s(arm_x)} * {w}")
@@ -340,7 +340,7 @@ def _pass2(code, ints, rows, out):
     n_pin = len(ints["pins"])
     for p in range(n_pin):
         f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
-        code.put(f"Ot[{(out['fm'] + p) * LANES} + k] = {f}")
+        code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
         _acc(code, "fpeak", S["FPEAK"], f"max({{a}}, {f})")
         _acc(code, "fsum", FSUM + p, f"{{a}} + ({f} if good else 0.0)")
     kin, app, energy = 0.0, 0.0, 0.0
@@ -366,10 +366,52 @@ def _pass2(code, ints, rows, out):
     applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
     _acc(code, "e_diff", S["E_DIFF"], f"max({{a}}, abs({e_tau} - {tau}))")
-    code.put(f"Ot[{out['energy'] * LANES} + k] = {_s(energy)}")
-    code.put(f"Ot[{(out['energy'] + 1) * LANES} + k] = {tau} * omega")
-    code.put(f"Ot[{(out['energy'] + 2) * LANES} + k] = {w} * {_s(V[fp][1])}")
+    code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
+    code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
+    code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
     return True
+
+
+def _pin_step(code, ints, rows, prev, now, f_prev, f_now):
+    """fast_batch._wear's update for the angle pair (prev, now) of every pin, on its accumulator rows.
+
+    ``prev(b)``/``now(b)`` give body b's angle at the two angles, ``f_prev(p)``/``f_now(p)`` pin p's force."""
+    for p, (_point, a, b) in enumerate(ints["pins"]):
+        rel0 = code.sub(prev(a) if a >= 0 else 0.0, prev(b) if b >= 0 else 0.0)
+        rel1 = code.sub(now(a) if a >= 0 else 0.0, now(b) if b >= 0 else 0.0)
+        x = code.let(f"{_s(rel1)} - {_s(rel0)} + {math.pi!r}")
+        step = code.let(f"{x} - {2 * math.pi!r} * np.floor({x} / {2 * math.pi!r}) - {math.pi!r}")
+        fp, fn = f_prev(p), f_now(p)
+        row = rows["wear"] + 4 * p
+        _acc(code, "rotation", row, f"{{a}} + abs({step})")
+        _acc(code, "net", row + 1, f"{{a}} + {step}")
+        _acc(code, "exact", row + 2, f"{{a}} + 0.5 * ({fp} + {fn}) * abs({step})")
+        _acc(code, "peak", row + 3, f"max({{a}}, {fp})")
+
+
+def _pair(code, ints, rows):
+    """One angle pair's update of every pin's wear sums (fast_batch._wear's inner loop), from ring slots Op, Ot."""
+    n_body = len(ints["body_first"])
+    _pin_step(code, ints, rows, lambda b: code.let(f"Op[{b * LANES} + k]"), lambda b: code.let(f"Ot[{b * LANES} + k]"),
+              lambda p: code.let(f"Op[{(n_body + p) * LANES} + k]"), lambda p: code.let(f"Ot[{(n_body + p) * LANES} + k]"))
+
+
+def _outputs(code, ints, rows):
+    """Every pin's summaries of a design that assembles (the end of fast_batch._wear)."""
+    code.put("if ok[c0 + k]:")
+    inner = _Code(code.indent + "    ")
+    n_good = _load(inner, _S["N_GOOD"])
+    for p in range(len(ints["pins"])):
+        row = rows["wear"] + 4 * p
+        mean = inner.let(f"Wf[{(FSUM + p) * LANES} + k] / {n_good} if {n_good} > 0 else np.nan")
+        rotation = _load(inner, row)
+        inner.put(f"per_pin[c0 + k, 0, {p}] = {rotation}")
+        inner.put(f"per_pin[c0 + k, 1, {p}] = math.floor(Wf[{(row + 1) * LANES} + k] / {2 * math.pi!r} + 0.5)")
+        inner.put(f"per_pin[c0 + k, 2, {p}] = {mean}")
+        inner.put(f"per_pin[c0 + k, 3, {p}] = Wf[{(row + 3) * LANES} + k]")
+        inner.put(f"per_pin[c0 + k, 4, {p}] = wear_k * {mean} * {rotation} * r_pin")
+        inner.put(f"per_pin[c0 + k, 5, {p}] = wear_k * r_pin * Wf[{(row + 2) * LANES} + k]")
+    code.lines += inner.lines
 
 
 def _pass1(code, ints, rows):
@@ -391,9 +433,14 @@ import math
 import numpy as np
 from numba import njit
 
-from linkwear.fast_batch import _finish, _init, _setup
+from linkwear.fast_batch import _init, _setup, _summaries
 
 LANES = {lanes}
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _slot(t):
+    return 0 if t == 0 else 1 + t % 2
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -401,7 +448,7 @@ def kernel(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
            nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg, cl_ptr, cl,
            rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, start, stop):
     n_t = theta.shape[0]
-    omega, load, grav = consts[0], consts[1], consts[2]
+    omega, load, grav, wear_k, r_pin = consts[0], consts[1], consts[2], consts[4], consts[5]
     direction, phase = crank_f[0], crank_f[1]
 {signs}
     CS, SN = np.empty(n_t), np.empty(n_t)
@@ -410,10 +457,10 @@ def kernel(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
     W = np.empty(({n_rows}, LANES))
     Wf = W.reshape({n_rows} * LANES)
     S = W[:{n_s}]
-    OUT = np.empty((n_t, {n_out} * LANES))
-    O3 = OUT.reshape((n_t, {n_out}, LANES))
+    OUT = np.empty((n_t, 3 * LANES))  # energy, crank power and load power at every angle
+    O3 = OUT.reshape((n_t, 3, LANES))
+    RING = np.empty((3, {n_ring} * LANES))  # φ of every body, then every pin's force
     P, V, A = np.empty(({n_pt}, 2, LANES)), np.empty(({n_pt}, 2, LANES)), np.empty(({n_pt}, 2, LANES))
-    acc = np.empty((4, LANES))
     for c0 in range(start, stop, LANES):
         nk = min(LANES, stop - c0)
         _init(S, nk, {n_pin})
@@ -428,14 +475,25 @@ def kernel(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
         if not _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars,
                       {n_pin}, n_body, ok, scal, S, P, V, A):
             continue
-        # pass 2: kinematics with rates, statics, forces, torque, energy and gait sums, angle by angle
+        # pass 2: kinematics with rates, statics, forces, torque, energy and gait sums, angle by angle; the wear
+        # sums of each angle pair as soon as both angles are done (φ and forces in a ring of three slots:
+        # the first angle, which the closing pair needs, and the last two)
         for t in range(n_t):
             c, s = CS[t], SN[t]
-            Ot = OUT[t]
+            Ot = RING[_slot(t)]
+            Et = OUT[t]
             for k in range(nk):
 {pass2}
-        _finish(c0, nk, n_t, consts, pins, ok, scal, per_pin, S, O3[:, 0:{n_body}], O3[:, {fm0}:{fm1}],
-                O3[:, {e_row}], O3[:, {e_row} + 1], O3[:, {e_row} + 2], acc)
+            if t > 0:
+                Op = RING[_slot(t - 1)]
+                for k in range(nk):
+{pair}
+        # pass 3: the closing pair (last angle, first), each pin's summaries, the power balance and the rest
+        Op, Ot = RING[_slot(n_t - 1)], RING[0]
+        for k in range(nk):
+{closing}
+{outputs}
+        _summaries(c0, nk, n_t, consts, ok, scal, S, O3[:, 0], O3[:, 1], O3[:, 2])
 '''
 
 
@@ -448,8 +506,8 @@ def source(ints: dict) -> str | None:
     rows = {"mass": r_mass, "inertia": r_inertia, "wbar": r_bar, "ground": n_s}
     rows["radius"] = rows["ground"] + 2 * n_ground
     rows["steps"] = rows["radius"] + 1
-    n_rows = rows["steps"] + 2 * n_step
-    out = {"phi": 0, "fm": n_body, "energy": n_body + n_pin}
+    rows["wear"] = rows["steps"] + 2 * n_step  # per pin: rotation, net rotation, ∮ F |dφ|, peak force
+    n_rows = rows["wear"] + 4 * n_pin
     inner = " " * 16
     copy = _Code(" " * 12)
     for g in range(n_ground):
@@ -459,16 +517,22 @@ def source(ints: dict) -> str | None:
     for n in range(n_step):
         for j in range(2):
             copy.put(f"Wf[{(rows['steps'] + 2 * n + j) * LANES} + k] = steps[{n}, {j}, d]")
+    for r in range(rows["wear"], n_rows):
+        copy.put(f"Wf[{r * LANES} + k] = 0.0")
     one = _Code(inner)
     _pass1(one, ints, rows)
     two = _Code(inner)
-    if not _pass2(two, ints, rows, out):
+    if not _pass2(two, ints, rows):
         return None
+    pair, closing, outputs = _Code(" " * 20), _Code(" " * 12), _Code(" " * 12)
+    _pair(pair, ints, rows)
+    _pair(closing, ints, rows)
+    _outputs(outputs, ints, rows)
     return _TEMPLATE.format(
         lanes=LANES, signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass",
-        n_rows=n_rows, n_s=n_s, n_out=out["energy"] + 3, n_pt=n_ground + 1 + n_step, n_pin=n_pin,
-        copy="\n".join(copy.lines), pass1="\n".join(one.lines), pass2="\n".join(two.lines), n_body=n_body,
-        fm0=out["fm"], fm1=out["fm"] + n_pin, e_row=out["energy"],
+        n_rows=n_rows, n_s=n_s, n_pt=n_ground + 1 + n_step, n_pin=n_pin, copy="\n".join(copy.lines),
+        pass1="\n".join(one.lines), pass2="\n".join(two.lines), pair="\n".join(pair.lines),
+        closing="\n".join(closing.lines), outputs="\n".join(outputs.lines), n_ring=n_body + n_pin,
     )
 
 
