@@ -473,7 +473,7 @@ def _stage_verify(ctx: Context, mode: str) -> list:
 
     mech, cfg = _mech(), ctx.config
     designs = {"jansen": _jansen(mech), **_assembling_designs(ctx, mode)}
-    settings = Settings(angles=cfg.verify_angles)
+    settings = cfg.dense(cfg.verify_angles)  # Exudyn against the reference formulation, like every traced design
     try:
         checks.import_exudyn()
         missing = None
@@ -490,7 +490,7 @@ def _stage_verify(ctx: Context, mode: str) -> list:
             ctx.log(f"{DESIGN_LABELS[key]}: Exudyn torque {res.torque_max_rel_diff:.1e}, worst pin "
                     f"{res.pin_force_max_rel_diff:.1e}")  # fmt: skip
         else:
-            res = evaluate(mech, lengths, assembly=mode, settings=Settings(angles=cfg.verify_angles, method="dense"))
+            res = evaluate(mech, lengths, assembly=mode, settings=settings)
             rec = {"mechanism": mech.name, "assembly": mode, "angles": cfg.verify_angles,
                    "torque_peak_Nm": float(res.crank_torque_peak[0]),
                    "energy_torque_max_rel_diff": float(res.energy_check[0]), "torque_max_rel_diff": None,
