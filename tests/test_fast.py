@@ -153,3 +153,17 @@ def test_plans_the_generator_does_not_cover_run_on_the_generic_kernel(monkeypatc
     a = evaluate(mech, lengths, assembly="walker", settings=s, traces=False)
     b = evaluate(mech, lengths, assembly="walker", settings=Settings(method="dense", angles=90))
     _agree(a.wear_exact, b.wear_exact, "wear_exact")
+
+
+def test_a_kernel_file_altered_on_disk_is_rewritten_before_import(tmp_path, monkeypatch):
+    from linkwear import fast_codegen
+
+    monkeypatch.setenv("LINKWEAR_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(fast_codegen, "_MODULES", {})
+    text = "ANSWER = 42\n"
+    assert fast_codegen._import(text).ANSWER == 42
+    (path,) = tmp_path.glob("linkwear_kernel_*.py")
+    assert path.stat().st_mode & 0o044  # readable by the other workers of a shared folder
+    path.write_text("ANSWER = 0\n")
+    monkeypatch.setattr(fast_codegen, "_MODULES", {})
+    assert fast_codegen._import(text).ANSWER == 42 and path.read_text() == text

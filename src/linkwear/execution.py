@@ -37,8 +37,8 @@ BACKENDS = ("serial", "process", "dask")
 DEFAULT_CHUNK = 512
 """Designs per task at most. On the fast path at 361 angles a chunk of 512 is ~20 ms of one core, and Dask
 spent ~5 ms per task on this 2-core machine, so on a cluster larger chunks pay (docs/scaling.md has the
-figures). On the dense path a chunk of 512 peaks at ~0.5 GB per worker, hence not more by default. Smaller batches are split evenly over the workers
-(:func:`chunk_bounds`)."""
+figures). On the dense path a chunk of 512 peaks at ~0.5 GB per worker, hence not more by default. Smaller
+batches are split evenly over the workers (:func:`chunk_bounds`)."""
 MIN_CHUNK = 8
 """Designs per task at least when a small batch is split over the workers."""
 CONNECT_TIMEOUT = 5.0

@@ -103,9 +103,6 @@ class _Code:
     def neg(self, a):
         return -a if _const(a) else self.let(f"-{a}")
 
-    def absolute(self, a):
-        return abs(a) if _const(a) else self.let(f"abs({a})")
-
 
 def _const(a) -> bool:
     return isinstance(a, float)
@@ -286,7 +283,7 @@ def _solve(code, ints, vals, rhs):
     return lam
 
 
-def _acc(code, field: str, row: int, expr: str):
+def _acc(code, row: int, expr: str):
     """Update a per-design accumulator row of S: ``expr`` uses ``{a}`` for its current value."""
     code.put(f"Wf[{row * LANES} + k] = " + expr.format(a=f"Wf[{row * LANES} + k]"))
 
@@ -300,14 +297,14 @@ def _pass2(code, ints, rows):
     limit = _load(code, S["LIMIT"])
     st = code.let(f"{yf} <= {limit}")
     w = code.let(f"load if {st} else 0.0")
-    _acc(code, "cnt", S["G_CNT"], f"{{a}} + (1.0 if {st} else 0.0)")
-    _acc(code, "xmin", S["G_XMIN"], f"min({{a}}, {xf}) if {st} else {{a}}")
-    _acc(code, "xmax", S["G_XMAX"], f"max({{a}}, {xf}) if {st} else {{a}}")
+    _acc(code, S["G_CNT"], f"{{a}} + (1.0 if {st} else 0.0)")
+    _acc(code, S["G_XMIN"], f"min({{a}}, {xf}) if {st} else {{a}}")
+    _acc(code, S["G_XMAX"], f"max({{a}}, {xf}) if {st} else {{a}}")
     dy = code.let(f"{yf} - {limit}")
-    _acc(code, "y", S["G_Y"], f"{{a}} + ({dy} if {st} else 0.0)")
-    _acc(code, "yy", S["G_YY"], f"{{a}} + ({dy} * {dy} if {st} else 0.0)")
-    _acc(code, "v", S["G_V"], f"{{a}} + (abs({vfx}) if {st} else 0.0)")
-    _acc(code, "vv", S["G_VV"], f"{{a}} + ({vfx} * {vfx} if {st} else 0.0)")
+    _acc(code, S["G_Y"], f"{{a}} + ({dy} if {st} else 0.0)")
+    _acc(code, S["G_YY"], f"{{a}} + ({dy} * {dy} if {st} else 0.0)")
+    _acc(code, S["G_V"], f"{{a}} + (abs({vfx}) if {st} else 0.0)")
+    _acc(code, S["G_VV"], f"{{a}} + ({vfx} * {vfx} if {st} else 0.0)")
     cm, phi = _bodies(code, ints, rows, P, V, A)
     n_body = len(phi)
     mass = [_load(code, rows["mass"] + b) for b in range(n_body)]
@@ -341,8 +338,8 @@ def _pass2(code, ints, rows):
     for p in range(n_pin):
         f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
         code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
-        _acc(code, "fpeak", S["FPEAK"], f"max({{a}}, {f})")
-        _acc(code, "fsum", FSUM + p, f"{{a}} + ({f} if good else 0.0)")
+        _acc(code, S["FPEAK"], f"max({{a}}, {f})")
+        _acc(code, FSUM + p, f"{{a}} + ({f} if good else 0.0)")
     kin, app, energy = 0.0, 0.0, 0.0
     for b in range(n_body):
         (vx, vy), (ax, ay) = cm[b][1], cm[b][2]
@@ -356,16 +353,16 @@ def _pass2(code, ints, rows):
         energy = code.add(energy, code.let(f"grav * {m} * {_s(cm[b][0][1])}"))
         fx, fy = code.sub(res[3 * b], rhs[3 * b]), code.sub(res[3 * b + 1], rhs[3 * b + 1])
         rf = code.let(f"math.sqrt({_s(fx)} * {_s(fx)} + {_s(fy)} * {_s(fy)})")
-        _acc(code, "worst_f", S["WORST_F"], f"max({{a}}, {rf})")
-        _acc(code, "worst_m", S["WORST_M"], f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
-    _acc(code, "n_good", S["N_GOOD"], "{a} + (1.0 if good else 0.0)")
-    _acc(code, "n_ill", S["N_ILL"], "{a} + (0.0 if good else 1.0)")
+        _acc(code, S["WORST_F"], f"max({{a}}, {rf})")
+        _acc(code, S["WORST_M"], f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
+    _acc(code, S["N_GOOD"], "{a} + (1.0 if good else 0.0)")
+    _acc(code, S["N_ILL"], "{a} + (0.0 if good else 1.0)")
     tau = code.let(f"-direction * {_s(lam[2 * n_pin])}")
-    _acc(code, "t_peak", S["T_PEAK"], f"max({{a}}, abs({tau}))")
-    _acc(code, "t_int", S["T_INT"], f"{{a}} + {tau}")
+    _acc(code, S["T_PEAK"], f"max({{a}}, abs({tau}))")
+    _acc(code, S["T_INT"], f"{{a}} + {tau}")
     applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
-    _acc(code, "e_diff", S["E_DIFF"], f"max({{a}}, abs({e_tau} - {tau}))")
+    _acc(code, S["E_DIFF"], f"max({{a}}, abs({e_tau} - {tau}))")
     code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
     code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
     code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
@@ -383,17 +380,20 @@ def _pin_step(code, ints, rows, prev, now, f_prev, f_now):
         step = code.let(f"{x} - {2 * math.pi!r} * np.floor({x} / {2 * math.pi!r}) - {math.pi!r}")
         fp, fn = f_prev(p), f_now(p)
         row = rows["wear"] + 4 * p
-        _acc(code, "rotation", row, f"{{a}} + abs({step})")
-        _acc(code, "net", row + 1, f"{{a}} + {step}")
-        _acc(code, "exact", row + 2, f"{{a}} + 0.5 * ({fp} + {fn}) * abs({step})")
-        _acc(code, "peak", row + 3, f"max({{a}}, {fp})")
+        _acc(code, row, f"{{a}} + abs({step})")
+        _acc(code, row + 1, f"{{a}} + {step}")
+        _acc(code, row + 2, f"{{a}} + 0.5 * ({fp} + {fn}) * abs({step})")
+        _acc(code, row + 3, f"max({{a}}, {fp})")
 
 
 def _pair(code, ints, rows):
     """One angle pair's update of every pin's wear sums (fast_batch._wear's inner loop), from ring slots Op, Ot."""
     n_body = len(ints["body_first"])
-    _pin_step(code, ints, rows, lambda b: code.let(f"Op[{b * LANES} + k]"), lambda b: code.let(f"Ot[{b * LANES} + k]"),
-              lambda p: code.let(f"Op[{(n_body + p) * LANES} + k]"), lambda p: code.let(f"Ot[{(n_body + p) * LANES} + k]"))
+
+    def slot(name, row):
+        return lambda i: code.let(f"{name}[{(row + i) * LANES} + k]")
+
+    _pin_step(code, ints, rows, slot("Op", 0), slot("Ot", 0), slot("Op", n_body), slot("Ot", n_body))
 
 
 def _outputs(code, ints, rows):
@@ -421,8 +421,8 @@ def _pass1(code, ints, rows):
     P, _, _ = _kinematics(code, ints, rows, False, "worst")
     code.put(f"Wf[{S['WORST'] * LANES} + k] = worst")
     yf = P[int(ints["foot"][0])][1]
-    _acc(code, "lo", S["LO"], f"min({{a}}, {yf})")
-    _acc(code, "hi", S["HI"], f"max({{a}}, {yf})")
+    _acc(code, S["LO"], f"min({{a}}, {yf})")
+    _acc(code, S["HI"], f"max({{a}}, {yf})")
 
 
 # ------------------------------------------------------------------------------------------------ source
@@ -564,10 +564,11 @@ def _import(text: str):
         return _MODULES[digest]
     name = f"linkwear_kernel_{digest}"
     path = cache_dir() / f"{name}.py"
-    if not path.exists():
+    if not path.exists() or path.read_text() != text:  # absent, or altered since it was written
         handle, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         with os.fdopen(handle, "w") as stream:
             stream.write(text)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; workers of a shared cache folder must read it
         os.replace(tmp, path)  # atomic: a process reading the folder never sees half a file
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
