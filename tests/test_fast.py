@@ -49,16 +49,22 @@ def test_fast_matches_dense(name, mode):
     assert np.all(fast.energy_check[ok] < 1e-9) and np.all(fast.newton_euler_residual[ok] < 1e-9)
 
 
-def test_batch_kernel_matches_trace_kernel():
-    # traces=False runs the design-vectorised kernel, traces=True the per-design one: same plan, other order of
-    # operations, so they agree to rounding
-    mech, lengths = _designs("jansen", n=40, spread=0.05)
+def test_the_trace_kernel_gives_the_summaries_kernel_numbers():
+    # traces=True runs the generated kernel's trace-writing twin: the same statements plus the stores, so the
+    # same bits; designs that do not assemble (spread 5 %) still get their motion
+    mech, lengths = _designs("jansen", n=300, spread=0.05)
     s = Settings(method="fast", angles=120)
     a = evaluate(mech, lengths, assembly="paper", settings=s, traces=False)
     b = evaluate(mech, lengths, assembly="paper", settings=s, traces=True)
     assert a.pos is None and a.pin_force is None
-    for field in SUMMARY:
-        _agree(getattr(a, field), getattr(b, field), field)
+    assert not b.assembles.all() and b.assembles.any()
+    for field in SUMMARY + ("energy_check", "newton_euler_residual", "n_ill"):
+        x, y = np.asarray(getattr(a, field), float), np.asarray(getattr(b, field), float)
+        assert np.array_equal(x, y, equal_nan=True), field
+    dense = evaluate(mech, lengths, assembly="paper", settings=Settings(method="dense", angles=120))
+    for field in ("pos", "vel", "step_margin"):
+        _agree(getattr(b, field), getattr(dense, field), field)
+    assert np.array_equal(b.stance, dense.stance) and np.array_equal(b.ill, dense.ill)
 
 
 def test_fast_result_independent_of_batch_split():
@@ -148,11 +154,14 @@ def test_plans_the_generator_does_not_cover_run_on_the_generic_kernel(monkeypatc
     plan = fast.make_plan(mech, "walker")
     monkeypatch.setattr(fast_codegen, "_KERNELS", {})
     monkeypatch.setattr(fast_codegen, "source", lambda ints: None)  # e.g. a block with a 3 x 3 remainder
-    assert fast.batch_kernel(plan) is fast_batch.kernel
+    assert fast.batch_kernel(plan) is fast_batch.kernel and not fast.traces_available(mech, "walker")
     s = Settings(method="fast", angles=90)
     a = evaluate(mech, lengths, assembly="walker", settings=s, traces=False)
     b = evaluate(mech, lengths, assembly="walker", settings=Settings(method="dense", angles=90))
     _agree(a.wear_exact, b.wear_exact, "wear_exact")
+    traced = evaluate(mech, lengths, assembly="walker", settings=s)  # traces from the dense path
+    for field in ("wear_exact", "pin_force", "crank_torque"):
+        assert np.array_equal(getattr(traced, field), getattr(b, field), equal_nan=True), field
 
 
 def test_a_kernel_file_altered_on_disk_is_rewritten_before_import(tmp_path, monkeypatch):

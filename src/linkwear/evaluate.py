@@ -375,6 +375,8 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
     """The fast path (:mod:`linkwear.fast`); designs with an ill-conditioned angle are redone densely."""
     from . import fast  # imported here: loading numba costs about a second
 
+    if traces and not fast.traces_available(mech, mode):
+        return _dense(mech, lengths, mode, settings, traces)  # the same traces, from the reference
     summary, trace = fast.run(mech, lengths, mode, settings, traces=traces)
     ok = summary["ok"]
     out = {

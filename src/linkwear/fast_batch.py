@@ -1,15 +1,14 @@
 """The design-vectorised kernel of the fast path: per-design summaries for a batch, SIMD across designs.
 
 :mod:`linkwear.fast` plans the mechanism (its construction steps and the block-triangular, statically pivoted
-elimination of Φ_qᵀ λ = Q - M q̈) and evaluates one design at a time when per-angle traces are wanted. This
-module runs the same plan on chunks of :data:`LANES` designs at once: every array carries the design axis
+elimination of Φ_qᵀ λ = Q - M q̈). This module runs the plan on chunks of :data:`LANES` designs at once: every array carries the design axis
 last, and every inner loop runs over that axis with the mechanism's indices fixed, without branches or calls,
 so the compiler turns it into vector instructions. The only transcendental functions on the hot path are the
 crank's sine and cosine, which all designs share, and an arctangent, which :func:`atan2` computes with
 arithmetic alone (range reduction and a series accurate to a few units in the last place).
 
-:mod:`linkwear.fast_codegen` unrolls this kernel's pass 1 and pass 2 for one plan into straight-line code (the
-default, about twice as fast); it calls :func:`_init`, :func:`_setup` and :func:`_finish` from here, and gives
+:mod:`linkwear.fast_codegen` unrolls this kernel's passes for one plan into straight-line code (the default,
+two to three times as fast); it calls :func:`_init`, :func:`_setup` and :func:`_summaries` from here, and gives
 the same bits. This table-driven kernel runs any plan, including those the generator does not cover.
 
 Three passes per chunk: (1) kinematics for the assembly margin and the foot's height range (the stance
@@ -23,7 +22,7 @@ import math
 
 import numpy as np
 
-from .fast import _jit, gauss
+from .fast import _jit
 
 LANES = 128
 """Designs evaluated together by the vectorised kernel."""
@@ -544,3 +543,32 @@ def margin_kernel(theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp,
         for k in range(nk):
             margin[c0 + k] = worst[k]
             ok[c0 + k] = worst[k] >= 0.0
+
+
+@_jit(inline=True)
+def gauss(M, x, n, tiny):
+    """In-place Gaussian elimination with partial pivoting; the solution replaces x."""
+    good = True
+    for c in range(n):
+        piv = c
+        for r in range(c + 1, n):
+            if abs(M[r, c]) > abs(M[piv, c]):
+                piv = r
+        if abs(M[piv, c]) <= tiny:
+            good = False
+        if piv != c:
+            for j in range(n):
+                M[c, j], M[piv, j] = M[piv, j], M[c, j]
+            x[c], x[piv] = x[piv], x[c]
+        for r in range(c + 1, n):
+            f = M[r, c] / M[c, c]
+            if f != 0.0:
+                for j in range(c + 1, n):
+                    M[r, j] -= f * M[c, j]
+                x[r] -= f * x[c]
+    for c in range(n - 1, -1, -1):
+        acc = x[c]
+        for j in range(c + 1, n):
+            acc -= M[c, j] * x[j]
+        x[c] = acc / M[c, c]
+    return good

@@ -126,6 +126,7 @@ def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
     (x1, y1), (x2, y2) = P[i1], P[i2]
     dx, dy = code.sub(x2, x1), code.sub(y2, y1)
     dist = code.let(f"math.sqrt({dx} * {dx} + {dy} * {dy})")
+    m = None
     if worst is not None:
         m = code.let(f"min({r1} + {r2} - {dist}, {dist} - abs({r1} - {r2})) / ({r1} + {r2})")
         code.put(f"{worst} = min({worst}, {m}) if {m} == {m} else {worst}")
@@ -137,7 +138,7 @@ def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
     x = code.let(f"{_s(x1)} + {along} * {ux} - {height} * {uy}")
     y = code.let(f"{_s(y1)} + {along} * {uy} + {height} * {ux}")
     if not rates:
-        return (x, y), None, None
+        return (x, y), None, None, m
     a1x, a1y, a2x, a2y = code.sub(x, x1), code.sub(y, y1), code.sub(x, x2), code.sub(y, y2)
     idet = code.let(f"1.0 / ({a1x} * {a2y} - {a1y} * {a2x})")
     (v1x, v1y), (v2x, v2y) = V[i1], V[i2]
@@ -151,7 +152,7 @@ def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
     e2 = code.sub(code.add(code.mul(a2x, q2x), code.mul(a2y, q2y)), code.let(f"{w2x} * {w2x} + {w2y} * {w2y}"))
     ax = code.let(f"({_s(code.sub(code.mul(e1, a2y), code.mul(e2, a1y)))}) * {idet}")
     ay = code.let(f"({_s(code.sub(code.mul(a1x, e2), code.mul(a2x, e1)))}) * {idet}")
-    return (x, y), (vx, vy), (ax, ay)
+    return (x, y), (vx, vy), (ax, ay), m
 
 
 def _attach(code, X, i1, i2, u, v):
@@ -162,8 +163,10 @@ def _attach(code, X, i1, i2, u, v):
     return ox, oy
 
 
-def _kinematics(code, ints, rows, rates: bool, worst):
-    """Every point's position (and velocity, acceleration) at the loop's crank angle (c, s)."""
+def _kinematics(code, ints, rows, rates: bool, worst, margins=None):
+    """Every point's position (and velocity, acceleration) at the loop's crank angle (c, s).
+
+    With ``worst`` (pass 1) the step margins lower it, and are appended to ``margins`` if that is a list."""
     g_idx, crank, kind, sp = ints["ground"], ints["crank"], ints["step_kind"], ints["step_p"]
     n_pt = len(g_idx) + 1 + len(kind)
     P, V, A = [None] * n_pt, [None] * n_pt, [None] * n_pt
@@ -180,8 +183,12 @@ def _kinematics(code, ints, rows, rates: bool, worst):
         i1, i2, o = (int(v) for v in sp[n])
         p1, p2 = _load(code, rows["steps"] + 2 * n), _load(code, rows["steps"] + 2 * n + 1)
         if kind[n] == 0:
-            P[o], V[o], A[o] = _circle(code, n, P, V, A, i1, i2, p1, p2, rates, worst)
+            P[o], V[o], A[o], m = _circle(code, n, P, V, A, i1, i2, p1, p2, rates, worst)
+            if margins is not None:
+                margins.append(m)
         else:
+            if margins is not None:
+                margins.append(1.0)  # an attached point always exists
             dx, dy = code.sub(P[i2][0], P[i1][0]), code.sub(P[i2][1], P[i1][1])
             length = code.let(f"math.sqrt({dx} * {dx} + {dy} * {dy})")
             u, v = code.let(f"{p1} / {length}"), code.let(f"{p2} / {length}")
@@ -288,10 +295,18 @@ def _acc(code, row: int, expr: str):
     code.put(f"Wf[{row * LANES} + k] = " + expr.format(a=f"Wf[{row * LANES} + k]"))
 
 
-def _pass2(code, ints, rows):
-    """Statements of one crank angle of pass 2 (kinematics, gait sums, statics, forces, energy, checks)."""
+def _pass2(code, ints, rows, traces: bool):
+    """Statements of one crank angle of pass 2 (kinematics, gait sums, statics, forces, energy, checks).
+
+    With ``traces`` it also writes every point's position and velocity, and, for designs that assemble, the
+    stance flag, the pin forces, both crank torques and the ill-conditioning flag at this angle."""
     S = _S
     P, V, A = _kinematics(code, ints, rows, True, None)
+    if traces:
+        for i in range(len(P)):
+            for j in range(2):
+                code.put(f"t_pos[c0 + k, t, {i}, {j}] = {_s(P[i][j])}")
+                code.put(f"t_vel[c0 + k, t, {i}, {j}] = {_s(V[i][j])}")
     fp, fb = (int(v) for v in ints["foot"])
     xf, yf, vfx = P[fp][0], P[fp][1], V[fp][0]
     limit = _load(code, S["LIMIT"])
@@ -366,6 +381,13 @@ def _pass2(code, ints, rows):
     code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
     code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
     code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
+    if traces:
+        code.put("if ok[c0 + k]:")
+        lines = [f"t_stance[c0 + k, t] = {st}", f"t_torque[c0 + k, t] = {tau}", f"t_energy[c0 + k, t] = {e_tau}",
+                 "t_ill[c0 + k, t] = not good"]
+        for p in range(n_pin):
+            lines += [f"t_force[c0 + k, t, {p}, {j}] = -{_s(lam[2 * p + j])}" for j in range(2)]
+        code.lines += [code.indent + "    " + line for line in lines]
     return True
 
 
@@ -414,11 +436,14 @@ def _outputs(code, ints, rows):
     code.lines += inner.lines
 
 
-def _pass1(code, ints, rows):
+def _pass1(code, ints, rows, traces: bool):
     """Statements of one crank angle of pass 1: positions, the worst step margin, the foot's height range."""
     S = _S
     code.put(f"worst = Wf[{S['WORST'] * LANES} + k]")
-    P, _, _ = _kinematics(code, ints, rows, False, "worst")
+    margins = [] if traces else None
+    P, _, _ = _kinematics(code, ints, rows, False, "worst", margins)
+    for n, m in enumerate(margins or ()):
+        code.put(f"t_marg[c0 + k, t, {n}] = {_s(m)}")
     code.put(f"Wf[{S['WORST'] * LANES} + k] = worst")
     yf = P[int(ints["foot"][0])][1]
     _acc(code, S["LO"], f"min({{a}}, {yf})")
@@ -426,7 +451,7 @@ def _pass1(code, ints, rows):
 
 
 # ------------------------------------------------------------------------------------------------ source
-_TEMPLATE = '''\
+_HEADER = '''\
 # Generated by linkwear.fast_codegen for one mechanism structure; do not edit (regenerated when stale).
 import math
 
@@ -441,12 +466,14 @@ LANES = {lanes}
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _slot(t):
     return 0 if t == 0 else 1 + t % 2
+'''
 
+_FUNCTION = '''
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def kernel(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first, pins, foot,
+def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first, pins, foot,
            nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg, cl_ptr, cl,
-           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, start, stop):
+           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, {trace_args}start, stop):
     n_t = theta.shape[0]
     omega, load, grav, wear_k, r_pin = consts[0], consts[1], consts[2], consts[4], consts[5]
     direction, phase = crank_f[0], crank_f[1]
@@ -472,9 +499,8 @@ def kernel(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
             c, s = CS[t], SN[t]
             for k in range(nk):
 {pass1}
-        if not _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars,
-                      {n_pin}, n_body, ok, scal, S, P, V, A):
-            continue
+        {setup}(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars,
+                      {n_pin}, n_body, ok, scal, S, P, V, A){skip}
         # pass 2: kinematics with rates, statics, forces, torque, energy and gait sums, angle by angle; the wear
         # sums of each angle pair as soon as both angles are done (φ and forces in a ring of three slots:
         # the first angle, which the closing pair needs, and the last two)
@@ -496,19 +522,24 @@ def kernel(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
         _summaries(c0, nk, n_t, consts, ok, scal, S, O3[:, 0], O3[:, 1], O3[:, 2])
 '''
 
+TRACE_ARGS = "t_pos, t_vel, t_marg, t_stance, t_force, t_torque, t_energy, t_ill"
+"""The trace arrays that ``kernel_traces`` takes after fast_batch.kernel's arguments (see linkwear.fast.run)."""
+
 
 def source(ints: dict) -> str | None:
-    """The kernel module's source for a plan's integer tables, or None when the plan is not covered."""
+    """The kernel module's source for a plan's integer tables, or None when the plan is not covered.
+
+    The module holds ``kernel`` (summaries; fast_batch.kernel's arguments) and ``kernel_traces`` (the same, with
+    the :data:`TRACE_ARGS` arrays before start and stop). The trace variant runs pass 2 for every chunk, so that
+    designs that do not assemble still get their motion, and writes the per-angle values as it goes."""
     n_pin, n_body, n_bar = len(ints["pins"]), len(ints["body_first"]), len(ints["bars"])
-    _, _, _, n_s = scratch_rows(n_pin, n_body, n_bar)
-    r_mass, r_inertia, r_bar, _ = scratch_rows(n_pin, n_body, n_bar)
+    r_mass, r_inertia, r_bar, n_s = scratch_rows(n_pin, n_body, n_bar)
     n_ground, n_step = len(ints["ground"]), len(ints["step_kind"])
     rows = {"mass": r_mass, "inertia": r_inertia, "wbar": r_bar, "ground": n_s}
     rows["radius"] = rows["ground"] + 2 * n_ground
     rows["steps"] = rows["radius"] + 1
     rows["wear"] = rows["steps"] + 2 * n_step  # per pin: rotation, net rotation, ∮ F |dφ|, peak force
     n_rows = rows["wear"] + 4 * n_pin
-    inner = " " * 16
     copy = _Code(" " * 12)
     for g in range(n_ground):
         for j in range(2):
@@ -519,21 +550,27 @@ def source(ints: dict) -> str | None:
             copy.put(f"Wf[{(rows['steps'] + 2 * n + j) * LANES} + k] = steps[{n}, {j}, d]")
     for r in range(rows["wear"], n_rows):
         copy.put(f"Wf[{r * LANES} + k] = 0.0")
-    one = _Code(inner)
-    _pass1(one, ints, rows)
-    two = _Code(inner)
-    if not _pass2(two, ints, rows):
-        return None
     pair, closing, outputs = _Code(" " * 20), _Code(" " * 12), _Code(" " * 12)
     _pair(pair, ints, rows)
     _pair(closing, ints, rows)
     _outputs(outputs, ints, rows)
-    return _TEMPLATE.format(
-        lanes=LANES, signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass",
-        n_rows=n_rows, n_s=n_s, n_pt=n_ground + 1 + n_step, n_pin=n_pin, copy="\n".join(copy.lines),
-        pass1="\n".join(one.lines), pass2="\n".join(two.lines), pair="\n".join(pair.lines),
+    shared = dict(
+        signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass", n_rows=n_rows, n_s=n_s,
+        n_pt=n_ground + 1 + n_step, n_pin=n_pin, copy="\n".join(copy.lines), pair="\n".join(pair.lines),
         closing="\n".join(closing.lines), outputs="\n".join(outputs.lines), n_ring=n_body + n_pin,
-    )
+    )  # fmt: skip
+    text = _HEADER.format(lanes=LANES)
+    for name, traces in (("kernel", False), ("kernel_traces", True)):
+        one, two = _Code(" " * 16), _Code(" " * 16)
+        _pass1(one, ints, rows, traces)
+        if not _pass2(two, ints, rows, traces):
+            return None
+        text += _FUNCTION.format(
+            name=name, trace_args=TRACE_ARGS + ", " if traces else "", pass1="\n".join(one.lines),
+            pass2="\n".join(two.lines), setup="_setup" if traces else "if not _setup",
+            skip="" if traces else ":\n            continue", **shared,
+        )  # fmt: skip
+    return text
 
 
 # ------------------------------------------------------------------------------------------------ loading
@@ -542,16 +579,27 @@ _KERNELS: dict = {}
 
 def batch_kernel(plan):
     """The generated batch kernel for a plan (same arguments as fast_batch.kernel), or None if not covered."""
+    module = _module(plan)
+    return None if module is None else module.kernel
+
+
+def trace_kernel(plan):
+    """The generated kernel that also writes traces (see :data:`TRACE_ARGS`), or None if not covered."""
+    module = _module(plan)
+    return None if module is None else module.kernel_traces
+
+
+def _module(plan):
     key = id(plan)
     hit = _KERNELS.get(key)
     if hit is not None and hit[0] is plan:
         return hit[1]
     text = source(plan.ints)
-    function = None if text is None else _import(text).kernel
+    module = None if text is None else _import(text)
     if len(_KERNELS) > 64:
         _KERNELS.clear()
-    _KERNELS[key] = (plan, function)
-    return function
+    _KERNELS[key] = (plan, module)
+    return module
 
 
 _MODULES: dict = {}
