@@ -23,7 +23,6 @@ Without numba the evaluator falls back to the dense path with a one-line notice.
 
 from __future__ import annotations
 
-import math
 import os
 import warnings
 from concurrent.futures import ThreadPoolExecutor
