@@ -1,11 +1,12 @@
 """The design-vectorised kernel of the fast path: per-design summaries for a batch, SIMD across designs.
 
 :mod:`linkwear.fast` plans the mechanism (its construction steps and the block-triangular, statically pivoted
-elimination of Φ_qᵀ λ = Q - M q̈). This module runs the plan on chunks of :data:`LANES` designs at once: every array carries the design axis
-last, and every inner loop runs over that axis with the mechanism's indices fixed, without branches or calls,
-so the compiler turns it into vector instructions. The only transcendental functions on the hot path are the
-crank's sine and cosine, which all designs share, and an arctangent, which :func:`atan2` computes with
-arithmetic alone (range reduction and a series accurate to a few units in the last place).
+elimination of Φ_qᵀ λ = Q - M q̈). This module runs the plan on chunks of :data:`LANES` designs at once: every
+array carries the design axis last, and every inner loop runs over that axis with the mechanism's indices
+fixed, without branches or calls, so the compiler turns it into vector instructions. The only transcendental
+functions on the hot path are the crank's sine and cosine, which all designs share, and an arctangent, which
+:func:`atan2` computes with arithmetic alone (range reduction and a series accurate to a few units in the last
+place).
 
 :mod:`linkwear.fast_codegen` unrolls this kernel's passes for one plan into straight-line code (the default,
 two to three times as fast); it calls :func:`_init`, :func:`_setup` and :func:`_summaries` from here, and gives
