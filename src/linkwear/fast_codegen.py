@@ -6,15 +6,17 @@ hundred loops per crank angle, each storing its result to memory for the next. H
 into Python source, one statement per operation, with the mechanism's indices and the constant entries of
 Φ_qᵀ (the ±1 of the force rows) folded in, so that a crank angle is a single loop over the designs whose values
 stay in registers and which the compiler turns into vector instructions as a whole. The arithmetic, and its
-order, is that of the generic kernel; the passes before and after the hot loops (pass-1 bookkeeping, mass
-model, wear, power balance, summaries) are the generic kernel's own functions.
+order, is that of the generic kernel, so the two give the same bits; the wear sums are streamed per angle pair
+instead of read back from a per-angle history, and the work between and after the loops (mass model,
+ill-conditioning threshold, power balance, summaries) is the generic kernel's own functions. A twin of the
+kernel also writes the per-angle traces (positions, velocities, step margins, stance, pin forces, torques).
 
 The source depends only on the plan's integer tables, not on the design, the assembly mode or the settings
 (branch signs, crank direction and the settings are arguments), so the Jansen leg's two modes share one
 kernel. It is written to a content-addressed file in a cache folder and imported from there, so numba caches
 its compiled form on disk like any other module: the first use of a new mechanism structure compiles it, and
 later runs load it. A plan the generator does not cover (a block left with a remaining system larger than
-2 x 2) returns None, and the caller runs the generic kernel.
+2 x 2) gets None, and the caller runs the generic kernel (and the dense path for traces).
 """
 
 from __future__ import annotations
