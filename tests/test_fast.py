@@ -176,3 +176,15 @@ def test_a_kernel_file_altered_on_disk_is_rewritten_before_import(tmp_path, monk
     path.write_text("ANSWER = 0\n")
     monkeypatch.setattr(fast_codegen, "_MODULES", {})
     assert fast_codegen._import(text).ANSWER == 42 and path.read_text() == text
+
+
+def test_threads_asking_for_a_kernel_at_once_share_one(monkeypatch):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from linkwear import fast, fast_codegen
+
+    plan = fast.make_plan(load_mechanism("fourbar"), "walker")
+    monkeypatch.setattr(fast_codegen, "_KERNELS", {})
+    with ThreadPoolExecutor(4) as pool:
+        kernels = list(pool.map(lambda _: fast_codegen.batch_kernel(plan), range(8)))
+    assert all(k is kernels[0] for k in kernels) and kernels[0] is not None

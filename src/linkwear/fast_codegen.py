@@ -27,6 +27,7 @@ import math
 import os
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from . import fast_batch
@@ -592,16 +593,21 @@ def trace_kernel(plan):
 
 
 def _module(plan):
+    """The generated module of a plan (None if not covered), made once per plan; threads may ask at once."""
     key = id(plan)
-    hit = _KERNELS.get(key)
-    if hit is not None and hit[0] is plan:
-        return hit[1]
-    text = source(plan.ints)
-    module = None if text is None else _import(text)
-    if len(_KERNELS) > 64:
-        _KERNELS.clear()
-    _KERNELS[key] = (plan, module)
-    return module
+    with _LOCK:
+        hit = _KERNELS.get(key)
+        if hit is not None and hit[0] is plan:
+            return hit[1]
+        text = source(plan.ints)
+        module = None if text is None else _import(text)
+        if len(_KERNELS) > 64:
+            _KERNELS.clear()
+        _KERNELS[key] = (plan, module)
+        return module
+
+
+_LOCK = threading.RLock()
 
 
 _MODULES: dict = {}
