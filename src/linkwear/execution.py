@@ -533,6 +533,8 @@ def evaluate_batch(
     executor = executor or Executor()
     at_once = executor.n_workers if executor.backend != "serial" else 1
     chunks = [lengths[a:b] for a, b in chunk_bounds(lengths.shape[0], executor.chunk_size, at_once)]
+    if executor.backend == "process":
+        _compile_here_first(mech, assembly, settings, lengths[:1])
     bar = progress_bar(len(chunks), progress) if progress else None
     try:
         parts = executor.map_chunks(_evaluate_chunk, chunks, mech, assembly, settings, progress=bar)
@@ -540,6 +542,22 @@ def evaluate_batch(
         if bar is not None:
             bar.close()
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+_COMPILED: set = set()
+
+
+def _compile_here_first(mech, assembly, settings, one):
+    """Evaluate one design in this process before a local pool gets the batch, once per mechanism structure.
+
+    The fast path's kernel is generated and compiled per mechanism structure and cached on disk; compiled here
+    first, the pool's workers load it instead of each compiling it at the same time."""
+    if settings.method != "fast":
+        return
+    key = (mech.source, mech.name, assembly)
+    if key not in _COMPILED:
+        _evaluate_chunk(one, mech, assembly, settings)
+        _COMPILED.add(key)
 
 
 def progress_bar(total: int, label: str):
