@@ -98,7 +98,7 @@ def main(argv=None):
         return
     tree = result["peak_rss_process_tree_MB"]
     largest = result["peak_rss_largest_process_MB"]
-    workers = "serial" if args.workers is None else f"{args.workers} worker(s)"
+    workers = "serial" if (args.workers or 0) <= 1 else f"{args.workers} workers"
     print(f"linkwear reproduce ({'quick' if args.quick else 'full'} settings, {workers}, "
           f"{result['cpus']} CPUs): {result['wall_s']:.1f} s wall; peak RSS {largest:.0f} MB (largest process)"
           + ("" if tree is None else f", {tree:.0f} MB (whole process tree)"))  # fmt: skip

@@ -188,3 +188,18 @@ def test_threads_asking_for_a_kernel_at_once_share_one(monkeypatch):
     with ThreadPoolExecutor(4) as pool:
         kernels = list(pool.map(lambda _: fast_codegen.batch_kernel(plan), range(8)))
     assert all(k is kernels[0] for k in kernels) and kernels[0] is not None
+
+
+def test_kernel_files_are_utf8_whatever_the_locale(tmp_path):
+    # the generated source has φ in its comments; an ASCII locale must neither break the write nor leave a
+    # half-written temporary file behind
+    import os
+    import subprocess
+    import sys
+
+    code = "from linkwear import fast_codegen as f; print(ascii(f._import('X = \"\\u03c6\"\\n').X))"
+    env = dict(os.environ, LC_ALL="C", LANG="C", LINKWEAR_CACHE_DIR=str(tmp_path))
+    out = subprocess.run([sys.executable, "-X", "utf8=0", "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "'\\u03c6'"
+    assert [p.suffix for p in tmp_path.iterdir() if p.is_file()] == [".py"]

@@ -163,13 +163,11 @@ class Executor:
         if self.backend == "process" and self.n_workers > 1 and self._pool is None:
             import multiprocessing
 
-            _warm_up()  # compile (or load) the fast kernel once here, so the workers find it in the cache
             self._pool = ProcessPoolExecutor(
                 self.n_workers, mp_context=multiprocessing.get_context("spawn"), initializer=single_thread_kernel
             )
         elif self.backend == "dask" and self._client is None:
             self._client = connect(self.scheduler, timeout=self.timeout, worker_timeout=self.worker_timeout)
-            _warm_up()  # workers on this machine then load the compiled kernel from the cache
             self._observe()
         return self
 
@@ -280,10 +278,6 @@ def _tick(progress, value):
     if progress is not None:
         progress.update(1)
     return value
-
-
-def _warm_up():
-    evaluate("jansen", assembly="paper", settings=Settings(angles=8), traces=False)
 
 
 def single_thread_kernel():
@@ -533,7 +527,7 @@ def evaluate_batch(
     executor = executor or Executor()
     at_once = executor.n_workers if executor.backend != "serial" else 1
     chunks = [lengths[a:b] for a, b in chunk_bounds(lengths.shape[0], executor.chunk_size, at_once)]
-    if executor.backend == "process":
+    if executor.backend != "serial":
         _compile_here_first(mech, assembly, settings, lengths[:1])
     bar = progress_bar(len(chunks), progress) if progress else None
     try:
@@ -548,10 +542,11 @@ _COMPILED: set = set()
 
 
 def _compile_here_first(mech, assembly, settings, one):
-    """Evaluate one design in this process before a local pool gets the batch, once per mechanism structure.
+    """Evaluate one design in this process before the workers get the batch, once per mechanism and mode.
 
     The fast path's kernel is generated and compiled per mechanism structure and cached on disk; compiled here
-    first, the pool's workers load it instead of each compiling it at the same time."""
+    first, a local pool's workers (and Dask workers on this machine) load it instead of each compiling it at
+    the same time."""
     if settings.method != "fast":
         return
     key = (mech.source, mech.name, assembly)

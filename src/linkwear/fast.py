@@ -332,7 +332,8 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
 
 GENERATED = os.environ.get("LINKWEAR_GENERATED", "1") != "0"
 """Use the batch kernel generated for the mechanism (:mod:`linkwear.fast_codegen`); LINKWEAR_GENERATED=0 runs
-the generic table-driven kernel of :mod:`linkwear.fast_batch` instead (same plan, same numbers to rounding)."""
+the generic table-driven kernel of :mod:`linkwear.fast_batch` for summaries (same plan, same bits) and the
+dense path for traces."""
 
 
 def batch_kernel(plan: Plan):
@@ -352,8 +353,8 @@ def batch_kernel(plan: Plan):
 
 def trace_kernel(plan: Plan):
     """The kernel that also writes per-angle traces: the generated one, or None where there is none (a plan
-    the generator does not cover, LINKWEAR_GENERATED=0, no writable cache folder); the caller then takes the
-    dense path, which gives the same traces."""
+    the generator does not cover, LINKWEAR_GENERATED=0, no writable cache folder); the caller then evaluates
+    on the dense path (the reference: the same traces to 1e-9, and cond as well)."""
     from . import fast_codegen
 
     if not GENERATED:

@@ -9,7 +9,7 @@ functions on the hot path are the crank's sine and cosine, which all designs sha
 place).
 
 :mod:`linkwear.fast_codegen` unrolls this kernel's passes for one plan into straight-line code (the default,
-two to three times as fast); it calls :func:`_init`, :func:`_setup` and :func:`_summaries` from here, and gives
+about 2.5 times as fast); it calls :func:`_init`, :func:`_setup` and :func:`_summaries` from here, and gives
 the same bits. This table-driven kernel runs any plan, including those the generator does not cover.
 
 Three passes per chunk: (1) kinematics for the assembly margin and the foot's height range (the stance
@@ -215,7 +215,7 @@ def _mass_model(nk, c0, bars, n_body, rho, P, mass, inertia, wbar, cm0):
 @_jit(inline=True)
 def _solve(nk, vals, rhs, lam, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg,
            cl_ptr, cl, rem_ptr, rem, zero_ptr, zero, M, x, z, good, tiny, factor):
-    """The planned block elimination of :func:`linkwear.fast.solve_blocks`, for the chunk's designs at once."""
+    """The planned block elimination (:func:`linkwear.fast._static_elimination`), for the chunk's designs."""
     for blk in range(blk_ptr.shape[0] - 1):
         n, r0 = blk_ptr[blk + 1] - blk_ptr[blk], blk_ptr[blk]
         for i in range(n):

@@ -28,6 +28,7 @@ import os
 import sys
 import tempfile
 import threading
+import warnings
 from pathlib import Path
 
 from . import fast_batch
@@ -620,12 +621,16 @@ def _import(text: str):
         return _MODULES[digest]
     name = f"linkwear_kernel_{digest}"
     path = cache_dir() / f"{name}.py"
-    if not path.exists() or path.read_text() != text:  # absent, or altered since it was written
+    if not path.exists() or path.read_text(encoding="utf-8") != text:  # absent, or altered since written
         handle, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; workers of a shared cache folder must read it
-        os.replace(tmp, path)  # atomic: a process reading the folder never sees half a file
+        try:
+            with os.fdopen(handle, "w", encoding="utf-8") as stream:
+                stream.write(text)
+            os.chmod(tmp, 0o644)  # mkstemp makes it private; workers of a shared cache folder must read it
+            os.replace(tmp, path)  # atomic: a process reading the folder never sees half a file
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
@@ -647,11 +652,22 @@ def _stamp() -> str:
     return _STAMP[0]
 
 
+_WARNED: set = set()
+
+
+def _warn_once(message: str):
+    if message not in _WARNED:
+        _WARNED.add(message)
+        warnings.warn(message, stacklevel=3)
+
+
 def cache_dir() -> Path:
-    """Where generated kernels live: $LINKWEAR_CACHE_DIR, else the user cache folder, else a temp folder."""
+    """Where generated kernels live: $LINKWEAR_CACHE_DIR, else $XDG_CACHE_HOME/linkwear/kernels (default
+    ~/.cache/linkwear/kernels), else a folder in the temp directory: the first of them that is writable."""
     candidates = []
-    if os.environ.get("LINKWEAR_CACHE_DIR"):
-        candidates.append(Path(os.environ["LINKWEAR_CACHE_DIR"]))
+    chosen = os.environ.get("LINKWEAR_CACHE_DIR")
+    if chosen:
+        candidates.append(Path(chosen))
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     candidates.append(Path(base) / "linkwear" / "kernels")
     candidates.append(Path(tempfile.gettempdir()) / f"linkwear-{os.getuid() if hasattr(os, 'getuid') else 0}")
@@ -661,7 +677,9 @@ def cache_dir() -> Path:
             probe = folder / f".probe-{os.getpid()}"
             probe.write_text("")
             probe.unlink()
-            return folder
         except OSError:
             continue
+        if chosen and folder != Path(chosen):
+            _warn_once(f"linkwear: LINKWEAR_CACHE_DIR={chosen} is not writable; generated kernels go to {folder}")
+        return folder
     raise OSError("no writable folder for linkwear's generated kernels (set LINKWEAR_CACHE_DIR)")
