@@ -338,30 +338,31 @@ dense path for traces."""
 
 def batch_kernel(plan: Plan):
     """The summaries kernel for a plan: the generated one where it covers the plan, else the generic one."""
-    from . import fast_batch, fast_codegen
+    from . import fast_batch
 
-    if GENERATED:
-        try:
-            function = fast_codegen.batch_kernel(plan)
-        except OSError as error:  # pragma: no cover - no writable cache folder at all
-            warnings.warn(f"linkwear: generated kernels unavailable ({error}); using the generic kernel", stacklevel=2)
-            function = None
-        if function is not None:
-            return function
-    return fast_batch.kernel
+    module = _generated(plan)
+    return fast_batch.kernel if module is None else module.kernel
 
 
 def trace_kernel(plan: Plan):
     """The kernel that also writes per-angle traces: the generated one, or None where there is none (a plan
     the generator does not cover, LINKWEAR_GENERATED=0, no writable cache folder); the caller then evaluates
     on the dense path (the reference: the same traces to 1e-9, and cond as well)."""
+    module = _generated(plan)
+    return None if module is None else module.kernel_traces
+
+
+def _generated(plan: Plan):
+    """The plan's generated kernel module, or None (not covered, LINKWEAR_GENERATED=0, no cache folder)."""
     from . import fast_codegen
 
     if not GENERATED:
         return None
     try:
-        return fast_codegen.trace_kernel(plan)
-    except OSError:  # pragma: no cover - no writable cache folder at all
+        return fast_codegen.module(plan)
+    except OSError as error:  # pragma: no cover - no writable cache folder at all
+        warnings.warn(f"linkwear: generated kernels unavailable ({error}); using the generic kernel and the "
+                      "dense path for traces", stacklevel=3)  # fmt: skip
         return None
 
 

@@ -36,12 +36,6 @@ from .fast_batch import FSUM, LANES, scratch_rows
 
 _TAN_PI_8 = math.tan(math.pi / 8)
 
-# rows of the shared scratch table S that the hot loops read and write (see fast_batch)
-_S = {name: getattr(fast_batch, name) for name in (
-    "WORST", "LO", "HI", "LIMIT", "TINY", "FPEAK", "N_GOOD", "N_ILL", "T_PEAK", "T_INT", "E_DIFF", "WORST_F",
-    "WORST_M", "G_CNT", "G_XMIN", "G_XMAX", "G_Y", "G_YY", "G_V", "G_VV")}  # fmt: skip
-
-
 class _Code:
     """Python statements in a lane loop; a value is a float constant or the name of a local variable."""
 
@@ -304,7 +298,6 @@ def _pass2(code, ints, rows, traces: bool):
 
     With ``traces`` it also writes every point's position and velocity, and, for designs that assemble, the
     stance flag, the pin forces, both crank torques and the ill-conditioning flag at this angle."""
-    S = _S
     P, V, A = _kinematics(code, ints, rows, True, None)
     if traces:
         for i in range(len(P)):
@@ -313,17 +306,17 @@ def _pass2(code, ints, rows, traces: bool):
                 code.put(f"t_vel[c0 + k, t, {i}, {j}] = {_s(V[i][j])}")
     fp, fb = (int(v) for v in ints["foot"])
     xf, yf, vfx = P[fp][0], P[fp][1], V[fp][0]
-    limit = _load(code, S["LIMIT"])
+    limit = _load(code, fast_batch.LIMIT)
     st = code.let(f"{yf} <= {limit}")
     w = code.let(f"load if {st} else 0.0")
-    _acc(code, S["G_CNT"], f"{{a}} + (1.0 if {st} else 0.0)")
-    _acc(code, S["G_XMIN"], f"min({{a}}, {xf}) if {st} else {{a}}")
-    _acc(code, S["G_XMAX"], f"max({{a}}, {xf}) if {st} else {{a}}")
+    _acc(code, fast_batch.G_CNT, f"{{a}} + (1.0 if {st} else 0.0)")
+    _acc(code, fast_batch.G_XMIN, f"min({{a}}, {xf}) if {st} else {{a}}")
+    _acc(code, fast_batch.G_XMAX, f"max({{a}}, {xf}) if {st} else {{a}}")
     dy = code.let(f"{yf} - {limit}")
-    _acc(code, S["G_Y"], f"{{a}} + ({dy} if {st} else 0.0)")
-    _acc(code, S["G_YY"], f"{{a}} + ({dy} * {dy} if {st} else 0.0)")
-    _acc(code, S["G_V"], f"{{a}} + (abs({vfx}) if {st} else 0.0)")
-    _acc(code, S["G_VV"], f"{{a}} + ({vfx} * {vfx} if {st} else 0.0)")
+    _acc(code, fast_batch.G_Y, f"{{a}} + ({dy} if {st} else 0.0)")
+    _acc(code, fast_batch.G_YY, f"{{a}} + ({dy} * {dy} if {st} else 0.0)")
+    _acc(code, fast_batch.G_V, f"{{a}} + (abs({vfx}) if {st} else 0.0)")
+    _acc(code, fast_batch.G_VV, f"{{a}} + ({vfx} * {vfx} if {st} else 0.0)")
     cm, phi = _bodies(code, ints, rows, P, V, A)
     n_body = len(phi)
     mass = [_load(code, rows["mass"] + b) for b in range(n_body)]
@@ -345,7 +338,7 @@ def _pass2(code, ints, rows, traces: bool):
             vals.append(code.mul(float(-sg), code.sub(P[pt][1], cm[b][0][1])))
         else:
             vals.append(code.mul(float(sg), code.sub(P[pt][0], cm[b][0][0])))
-    code.put(f"tiny = Wf[{S['TINY'] * LANES} + k]")
+    code.put(f"tiny = Wf[{fast_batch.TINY * LANES} + k]")
     lam = _solve(code, ints, vals, rhs)
     if lam is None:
         return False
@@ -357,7 +350,7 @@ def _pass2(code, ints, rows, traces: bool):
     for p in range(n_pin):
         f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
         code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
-        _acc(code, S["FPEAK"], f"max({{a}}, {f})")
+        _acc(code, fast_batch.FPEAK, f"max({{a}}, {f})")
         _acc(code, FSUM + p, f"{{a}} + ({f} if good else 0.0)")
     kin, app, energy = 0.0, 0.0, 0.0
     for b in range(n_body):
@@ -372,16 +365,16 @@ def _pass2(code, ints, rows, traces: bool):
         energy = code.add(energy, code.let(f"grav * {m} * {_s(cm[b][0][1])}"))
         fx, fy = code.sub(res[3 * b], rhs[3 * b]), code.sub(res[3 * b + 1], rhs[3 * b + 1])
         rf = code.let(f"math.sqrt({_s(fx)} * {_s(fx)} + {_s(fy)} * {_s(fy)})")
-        _acc(code, S["WORST_F"], f"max({{a}}, {rf})")
-        _acc(code, S["WORST_M"], f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
-    _acc(code, S["N_GOOD"], "{a} + (1.0 if good else 0.0)")
-    _acc(code, S["N_ILL"], "{a} + (0.0 if good else 1.0)")
+        _acc(code, fast_batch.WORST_F, f"max({{a}}, {rf})")
+        _acc(code, fast_batch.WORST_M, f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
+    _acc(code, fast_batch.N_GOOD, "{a} + (1.0 if good else 0.0)")
+    _acc(code, fast_batch.N_ILL, "{a} + (0.0 if good else 1.0)")
     tau = code.let(f"-direction * {_s(lam[2 * n_pin])}")
-    _acc(code, S["T_PEAK"], f"max({{a}}, abs({tau}))")
-    _acc(code, S["T_INT"], f"{{a}} + {tau}")
+    _acc(code, fast_batch.T_PEAK, f"max({{a}}, abs({tau}))")
+    _acc(code, fast_batch.T_INT, f"{{a}} + {tau}")
     applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
-    _acc(code, S["E_DIFF"], f"max({{a}}, abs({e_tau} - {tau}))")
+    _acc(code, fast_batch.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
     code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
     code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
     code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
@@ -426,7 +419,7 @@ def _outputs(code, ints, rows):
     """Every pin's summaries of a design that assembles (the end of fast_batch._wear)."""
     code.put("if ok[c0 + k]:")
     inner = _Code(code.indent + "    ")
-    n_good = _load(inner, _S["N_GOOD"])
+    n_good = _load(inner, fast_batch.N_GOOD)
     for p in range(len(ints["pins"])):
         row = rows["wear"] + 4 * p
         mean = inner.let(f"Wf[{(FSUM + p) * LANES} + k] / {n_good} if {n_good} > 0 else np.nan")
@@ -442,16 +435,15 @@ def _outputs(code, ints, rows):
 
 def _pass1(code, ints, rows, traces: bool):
     """Statements of one crank angle of pass 1: positions, the worst step margin, the foot's height range."""
-    S = _S
-    code.put(f"worst = Wf[{S['WORST'] * LANES} + k]")
+    code.put(f"worst = Wf[{fast_batch.WORST * LANES} + k]")
     margins = [] if traces else None
     P, _, _ = _kinematics(code, ints, rows, False, "worst", margins)
     for n, m in enumerate(margins or ()):
         code.put(f"t_marg[c0 + k, t, {n}] = {_s(m)}")
-    code.put(f"Wf[{S['WORST'] * LANES} + k] = worst")
+    code.put(f"Wf[{fast_batch.WORST * LANES} + k] = worst")
     yf = P[int(ints["foot"][0])][1]
-    _acc(code, S["LO"], f"min({{a}}, {yf})")
-    _acc(code, S["HI"], f"max({{a}}, {yf})")
+    _acc(code, fast_batch.LO, f"min({{a}}, {yf})")
+    _acc(code, fast_batch.HI, f"max({{a}}, {yf})")
 
 
 # ------------------------------------------------------------------------------------------------ source
@@ -583,17 +575,17 @@ _KERNELS: dict = {}
 
 def batch_kernel(plan):
     """The generated batch kernel for a plan (same arguments as fast_batch.kernel), or None if not covered."""
-    module = _module(plan)
-    return None if module is None else module.kernel
+    found = module(plan)
+    return None if found is None else found.kernel
 
 
 def trace_kernel(plan):
     """The generated kernel that also writes traces (see :data:`TRACE_ARGS`), or None if not covered."""
-    module = _module(plan)
-    return None if module is None else module.kernel_traces
+    found = module(plan)
+    return None if found is None else found.kernel_traces
 
 
-def _module(plan):
+def module(plan):
     """The generated module of a plan (None if not covered), made once per plan; threads may ask at once."""
     key = id(plan)
     with _LOCK:
@@ -601,11 +593,11 @@ def _module(plan):
         if hit is not None and hit[0] is plan:
             return hit[1]
         text = source(plan.ints)
-        module = None if text is None else _import(text)
+        found = None if text is None else _import(text)
         if len(_KERNELS) > 64:
             _KERNELS.clear()
-        _KERNELS[key] = (plan, module)
-        return module
+        _KERNELS[key] = (plan, found)
+        return found
 
 
 _LOCK = threading.RLock()
