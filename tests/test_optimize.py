@@ -2,7 +2,6 @@
 
 import json
 import os
-import pickle
 import signal
 import subprocess
 import sys
@@ -14,6 +13,7 @@ from linkwear import Settings, execution
 from linkwear.cli import main
 from linkwear.errors import InvalidInputError
 from linkwear.execution import Executor
+from linkwear.studies import io as study_io
 from linkwear.studies import optimize as opt
 
 TINY = {"pop": 10, "gens": 3, "seeds": 2, "samples": 30, "settings": Settings(angles=30)}
@@ -116,7 +116,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(tmp_path, monkeypatch, ti
         _interrupt_after(m, calls)
         with pytest.raises(KeyboardInterrupt):
             opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, progress=False)
-    state = pickle.loads((ckpt / "floor-0.85-seed-0.pkl").read_bytes())
+    state, _ = study_io.load_arrays(ckpt / "floor-0.85-seed-0.npz")
     assert state["done"] == (calls > 3)
     resumed = opt.run_optimization(
         "jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, resume=True, progress=False
@@ -177,8 +177,8 @@ def test_a_killed_cli_run_resumes_to_the_uninterrupted_outputs(tmp_path):
         [sys.executable, "-c", KILLER, *args, "--out", str(killed)], env=env, timeout=120, capture_output=True
     )
     assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()
-    state = pickle.loads((killed / "checkpoints" / "floor-0.85-seed-1.pkl").read_bytes())
-    assert not state["done"] and len(state["history"]) == 2
+    state, _ = study_io.load_arrays(killed / "checkpoints" / "floor-0.85-seed-1.npz")
+    assert not state["done"] and state["generations"] == 2
     assert not (killed / "summary.json").exists()
     assert main(args + ["--out", str(killed), "--resume"]) == 0
     for name in ("front.csv", "history.csv", "random.csv", "family.csv", "summary.json"):

@@ -288,7 +288,7 @@ def test_verify_stage_without_exudyn(tmp_path, monkeypatch):
     assert list(record["designs"]) == ["jansen"]  # the paper's lengths do not assemble as a physical leg
     jansen = record["designs"]["jansen"]
     assert jansen["torque_max_rel_diff"] is None and jansen["energy_torque_max_rel_diff"] < 1e-9
-    fig = figure_torque_check({"Jansen": ctx.pickled("verify-strandbeest")["jansen"]})
+    fig = figure_torque_check({"Jansen": ctx.objects("verify-strandbeest")["jansen"]})
     assert "Exudyn not installed" in fig.axes[0].get_title()
 
 

@@ -286,7 +286,7 @@ def test_cli_sobol_records_policy_and_is_repeatable(tmp_path, dense):
         assert main(["sensitivity", "sobol", *SMALL, "--n", "4", "--vars", "c", "k", "--nan-policy", "indicator",
                      "--seed", "7", "--out", str(out)]) == 0  # fmt: skip
         runs.append(json.loads((out / "summary.json").read_text()))
-        assert not (out / "checkpoint.pkl").exists() and (out / "sobol.png").exists()
+        assert not (out / "checkpoint.npz").exists() and (out / "sobol.png").exists()
     assert runs[0]["indices"] == runs[1]["indices"] and runs[0]["policy"]["quantity"] == "indicator"
     assert set(runs[0]["indices"][0]) == {"name", "S1", "S1_conf", "ST", "ST_conf"} and runs[0]["seed"] == 7
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import shlex
 import sys
 
 from . import __version__, commands
@@ -89,6 +90,19 @@ def cmd_mechanisms(args) -> int:
     return EXIT_OK
 
 
+RESUMABLE = ("optimize", "sensitivity", "tolerance", "reproduce")
+"""The study commands, which continue an interrupted run with --resume."""
+
+
+def interrupted(argv) -> str:
+    """The interrupt message: for a study, the exact command that resumes it (``--force`` dropped)."""
+    argv = [str(a) for a in argv]
+    if not any(a in RESUMABLE for a in argv[:1]):
+        return "interrupted"
+    args = [a for a in argv if a != "--force"] + ([] if "--resume" in argv else ["--resume"])
+    return f"interrupted; resume with: {shlex.join(['linkwear', *args])}"
+
+
 def main(argv=None) -> int:
     """Entry point of the ``linkwear`` console script; returns the exit status."""
     try:
@@ -101,7 +115,7 @@ def main(argv=None) -> int:
         print(f"linkwear: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
-        print("linkwear: interrupted", file=sys.stderr)
+        print(f"linkwear: {interrupted(sys.argv[1:] if argv is None else argv)}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # e.g. `linkwear evaluate | head`: the reader left; say nothing more
         sys.stderr.close()

@@ -8,6 +8,7 @@ from pathlib import Path
 from ..errors import InvalidInputError
 from ..mechanism import load_mechanism
 from ..report.tables import text_table
+from ..studies import io as study_io
 from ..studies import optimize as study
 from .common import (
     add_design_options,
@@ -46,7 +47,8 @@ def register(subparsers):
     g.add_argument("--box", type=float, metavar="FRACTION", help="box half-width about the baseline (default 0.30)")
     g.add_argument("--seed", type=int, metavar="S", help="the recorded seed every run's seed comes from (default 0)")
     g.add_argument("--out", metavar="DIR", help="output directory (default optimize-MECHANISM-MODE)")
-    g.add_argument("--resume", action="store_true", help="continue an interrupted run from DIR/checkpoints")
+    g.add_argument("--resume", action="store_true", help="continue the run in DIR (from DIR/checkpoints)")
+    g.add_argument("--force", action="store_true", help="start afresh in DIR even if it holds a finished run")
     g.add_argument(
         "--quick",
         action="store_true",
@@ -115,18 +117,21 @@ def cmd_optimize(args) -> int:
     if args.chunk_size is None:
         workers = args.workers or 1
         args.chunk_size = max(1, -(-config.pop // workers))  # one chunk per worker and generation
-    with executor_from(args) as executor:
-        result = study.run_optimization(
-            mech,
-            assembly=mode,
-            config=config,
-            baseline_mm=baseline,
-            executor=executor,
-            checkpoint_dir=out / "checkpoints",
-            resume=args.resume,
-            log=_log,
-        )
-    study.write_outputs(result, out)
+    inputs = study_io.command_inputs(vars(args), mechanism=mech)
+    executor = executor_from(args)
+    with study_io.run_folder(out, command="optimize", inputs=inputs, resume=args.resume, force=args.force, log=_log):
+        with executor:
+            result = study.run_optimization(
+                mech,
+                assembly=mode,
+                config=config,
+                baseline_mm=baseline,
+                executor=executor,
+                checkpoint_dir=out / "checkpoints",
+                resume=args.resume,
+                log=_log,
+            )
+        study.write_outputs(result, out)
     print(summary_text(result.summary(), out))
     return 0
 
@@ -162,9 +167,9 @@ def _head(s: dict) -> list:
     ]
 
 
-def _representative(rep) -> list:
+def _representative(rep, reason=None) -> list:
     if rep is None:
-        return ["representative: none (no front design has f1 <= 1)"]
+        return [f"representative: none: {reason or 'no front design has f1 <= 1'}"]
     rows = [[k, _pct(v)] for k, v in rep["changes"].items()]
     return [
         f"representative {rep['design']}: f1 {rep['f1']:.3f}, f2 {rep['f2']:.3f}, wear reduction "
@@ -180,7 +185,7 @@ def summary_text(s: dict, out: Path) -> str:
         f"w={w['weight']:g}: {_yes(w['baseline_dominated'])} ({w['n_dominating']} of {w['n_front']})"
         for w in s["weights"]
     )
-    lines = _head(s) + [""] + _representative(s["representative"])
+    lines = _head(s) + [""] + _representative(s["representative"], s.get("representative_reason"))
     near = s["nearest_dominating"]
     if near is not None:
         lines.append(

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from ..errors import InvalidInputError
+from ..mechanism import load_mechanism
+from ..studies import io as study_io
 from ..studies import paper
 from .common import add_executor_options, executor_from
 
@@ -21,7 +24,8 @@ def register(subparsers):
     )
     p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     p.add_argument("--quick", action="store_true", help="the same recipe with small settings (for a first look)")
-    p.add_argument("--resume", action="store_true", help="reuse the stages that finished in DIR with these settings")
+    p.add_argument("--resume", action="store_true", help="reuse the stages that finished in DIR, continue the rest")
+    p.add_argument("--force", action="store_true", help="start afresh in DIR even if it holds a finished run")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="the one seed every study's seeds come from")
     add_executor_options(p)
     p.set_defaults(func=cmd_reproduce)
@@ -42,12 +46,20 @@ def config_from(args) -> paper.RecipeConfig:
     return paper.RecipeConfig.quick_settings(seed=args.seed) if args.quick else paper.RecipeConfig(seed=args.seed)
 
 
+def _log(message):
+    print(f"linkwear reproduce: {message}", file=sys.stderr, flush=True)
+
+
 def cmd_reproduce(args) -> int:
     """Run the recipe; print where the report is and how many claims were reproduced."""
     _check(args)
     config = config_from(args)
-    with executor_from(args) as executor:
-        summary = paper.reproduce(args.out, config=config, executor=executor, resume=args.resume)
+    inputs = study_io.command_inputs(vars(args), mechanism=load_mechanism(paper.MECHANISM))
+    executor = executor_from(args)
+    with study_io.run_folder(args.out, command="reproduce", inputs=inputs, resume=args.resume, force=args.force,
+                             log=_log):  # fmt: skip
+        with executor:
+            summary = paper.reproduce(args.out, config=config, executor=executor, resume=args.resume)
     counts = ", ".join(f"{n} {verdict}" for verdict, n in summary["verdict_counts"].items())
     out = Path(args.out)
     print(f"linkwear reproduce: {len(summary['claims'])} claims of the paper: {counts}")

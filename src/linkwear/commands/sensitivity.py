@@ -1,10 +1,14 @@
 """``linkwear sensitivity envelope|elasticity|sobol`` and ``linkwear tolerance``: the paper's Section 6 studies.
 
-Each writes tidy CSV, a ``summary.json`` (settings, seeds, results) and a PNG/PDF figure into ``--out DIR``.
+Each writes tidy CSV, a ``summary.json`` (settings, seeds, results) and a PNG/PDF figure into ``--out DIR``, which
+it holds with a lock file while it runs (see :func:`linkwear.studies.io.run_folder`). ``sobol`` and ``tolerance``
+checkpoint their evaluations in ``DIR/checkpoint.npz`` and continue from it with ``--resume``; ``envelope`` and
+``elasticity`` accept ``--resume`` too (they have no checkpoint and simply run again).
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -13,6 +17,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InvalidInputError
 from ..mechanism import load_mechanism
+from ..studies import io as study_io
 from ..studies import sensitivity as sens
 from ..studies import tolerance as tol
 from ..studies.designs import check_variables, resolve_lengths
@@ -47,6 +52,9 @@ def _common(p, study):
     p.add_argument("--seed", type=int, default=0, help="random seed (recorded in summary.json)")
     p.add_argument("--quick", action="store_true", help="small settings for a fast look")
     p.add_argument("--wear", default="mean", metavar="FORM", help="wear form: mean (default) or exact")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out (sobol, tolerance: from its "
+                   "checkpoint)")  # fmt: skip
+    p.add_argument("--force", action="store_true", help="start afresh in --out even if it holds a finished run")
     add_settings_options(p, angles=None)
     add_executor_options(p)
 
@@ -96,6 +104,7 @@ class _Study:
 
     def __init__(self, args, study, *, need_design):
         self.args, self.study, self.t0 = args, study, time.time()
+        options = dict(vars(args))
         if args.angles is None:
             args.angles = QUICK_ANGLES if args.quick else FULL_ANGLES
         self.mech = load_mechanism(args.mechanism)
@@ -114,6 +123,25 @@ class _Study:
             raise InvalidInputError(f"The '--seed' option must be an integer >= 0; got {args.seed!r}.")
         self.executor = executor_from(args)
         self.out = Path(args.out)
+        command = study if study == "tolerance" else f"sensitivity {study}"
+        files = list(args.design or []) + list(args.baseline or [])
+        self.command = command
+        self.inputs = study_io.command_inputs(options, mechanism=self.mech, files=files)
+
+    def folder(self):
+        """Hold the output folder for this run (lock, tidy, resume key; see :func:`studies.io.run_folder`)."""
+        return study_io.run_folder(self.out, command=self.command, inputs=self.inputs, resume=self.args.resume,
+                                   force=self.args.force, log=self.log)  # fmt: skip
+
+    def log(self, message: str):
+        print(f"linkwear {self.command}: {message}", file=sys.stderr, flush=True)
+
+    def checkpoint(self) -> Path:
+        """``DIR/checkpoint.npz``, emptied first unless resuming."""
+        path = self.out / "checkpoint.npz"
+        if not self.args.resume:
+            path.unlink(missing_ok=True)
+        return path
 
     def mm(self, lengths) -> dict:
         return {n: float(m_to_mm(v)) for n, v in zip(self.mech.length_names, lengths, strict=True)}
@@ -158,6 +186,11 @@ def cmd_envelope(args) -> int:
     speeds = _grid(args.speeds, sens.DEFAULT_SPEEDS_REV_S, "speeds", "[rev/s]", QUICK["speeds"], args.quick,
                    positive=True)  # fmt: skip
     loads = _grid(args.loads, sens.DEFAULT_LOADS_N, "loads", "[N]", QUICK["loads"], args.quick, positive=False)
+    with st.folder():
+        return _envelope(st, speeds, loads)
+
+
+def _envelope(st, speeds, loads) -> int:
     with st.executor as ex:
         res = sens.envelope(st.mech, st.design, st.baseline, speeds=rev_s_to_rad_s(speeds), loads=loads,
                             assembly=st.mode, settings=st.settings, wear=st.wear, executor=ex)  # fmt: skip
@@ -180,6 +213,11 @@ def cmd_elasticity(args) -> int:
         raise InvalidInputError(f"The '--at' option must be baseline or design; got {args.at!r}.")
     st = _Study(args, "elasticity", need_design=args.at == "design")
     point = st.design if args.at == "design" else st.baseline
+    with st.folder():
+        return _elasticity(st, args, point)
+
+
+def _elasticity(st, args, point) -> int:
     with st.executor as ex:
         res = sens.elasticity(st.mech, point, variables=st.variables, step=args.step, assembly=st.mode,
                               settings=st.settings, wear=st.wear, executor=ex)  # fmt: skip
@@ -204,8 +242,12 @@ def cmd_elasticity(args) -> int:
 def cmd_sobol(args) -> int:
     st = _Study(args, "sobol", need_design=False)
     n = args.n if args.n is not None else (QUICK["n"] if args.quick else 2048)
-    st.out.mkdir(parents=True, exist_ok=True)
-    checkpoint = st.out / "checkpoint.pkl"
+    with st.folder():
+        return _sobol(st, args, n)
+
+
+def _sobol(st, args, n) -> int:
+    checkpoint = st.checkpoint()
     with st.executor as ex:
         res = sens.sobol_study(st.mech, st.baseline, variables=st.variables, box=args.box, n=n, seed=args.seed,
                                nan_policy=args.nan_policy, assembly=st.mode, settings=st.settings, wear=st.wear,
@@ -230,8 +272,12 @@ def cmd_sobol(args) -> int:
 def cmd_tolerance(args) -> int:
     st = _Study(args, "tolerance", need_design=True)
     builds = args.builds if args.builds is not None else (QUICK["builds"] if args.quick else tol.DEFAULT_BUILDS)
-    st.out.mkdir(parents=True, exist_ok=True)
-    checkpoint = st.out / "checkpoint.pkl"
+    with st.folder():
+        return _tolerance(st, args, builds)
+
+
+def _tolerance(st, args, builds) -> int:
+    checkpoint = st.checkpoint()
     with st.executor as ex:
         res = tol.tolerance(st.mech, st.design, st.baseline, variables=st.variables, sigmas_pct=args.sigmas,
                             builds=builds, seed=args.seed, floor=args.floor, assembly=st.mode, settings=st.settings,

@@ -14,8 +14,11 @@ The study, as the paper runs it (its Table "NSGA-II settings") and as :class:`St
   σ = 8 % about the baseline), 361 crank angles.
 
 Every population is evaluated in one :func:`linkwear.execution.evaluate_batch` call. Each seed's run is an
-ask/tell loop that checkpoints the pickled algorithm (with its random generator) after every generation, so an
-interrupted study resumes where it stopped and ends with exactly the numbers of an uninterrupted one.
+ask/tell loop that checkpoints, after every generation, the designs evaluated so far with their objectives and
+constraints (float64 arrays in an ``.npz``; data only, never a pickle). A resumed run rebuilds the algorithm from
+its seed and replays it, answering the generations already evaluated from those arrays, so that the algorithm's
+and the random generators' states are exactly those of an uninterrupted run; then it continues live and ends with
+exactly the numbers of an uninterrupted run.
 """
 
 from __future__ import annotations
@@ -373,7 +376,12 @@ class LinkageProblem(Problem):
     criteria : Criteria
     assembly : str, the assembly mode
     settings : Settings
-    executor : Executor, where batches run (not pickled with checkpoints; re-attached on resume)
+    executor : Executor, where batches run
+
+    Notes
+    -----
+    While a :class:`_Tape` is attached (``tape``), every evaluation is recorded on it, and evaluations it holds
+    already are answered from it (the replay of a resumed run).
     """
 
     def __init__(self, space: DesignSpace, criteria: Criteria, *, assembly: str, settings: Settings, executor=None):
@@ -381,6 +389,7 @@ class LinkageProblem(Problem):
         super().__init__(n_var=space.n_var, n_obj=2, n_ieq_constr=len(CONSTRAINTS), xl=xl, xu=xu)
         self.space, self.criteria, self.assembly, self.settings = space, criteria, assembly, settings
         self.executor = executor
+        self.tape = None
 
     def metrics(self, x: np.ndarray, progress: str | None = None) -> dict:
         """:func:`design_metrics` of the designs ``x``, shape (n, n_var) [m], in one batched evaluation."""
@@ -398,12 +407,52 @@ class LinkageProblem(Problem):
         return design_metrics(summary, self.criteria.wear)
 
     def _evaluate(self, x, out, *args, **kwargs):
-        out["F"], out["G"] = self.criteria.judge(self.metrics(x))
+        tape = self.tape
+        answer = tape.answer(x) if tape is not None else None
+        if answer is None:
+            f, g = self.criteria.judge(self.metrics(x))
+            if tape is not None:
+                tape.record(x, f, g)
+            answer = (f, g)
+        out["F"], out["G"] = answer
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["executor"] = None
+        state["executor"] = state["tape"] = None
         return state
+
+
+class _Tape:
+    """The evaluations of one NSGA-II run, in order: ``(X, F, G)`` float64 arrays per call.
+
+    Calls already on the tape are answered from it (checking that the algorithm asks for exactly the recorded
+    designs); later calls are evaluated and recorded.
+    """
+
+    def __init__(self, calls=(), checkpoint=None):
+        self.calls, self.n, self.checkpoint = list(calls), 0, checkpoint
+
+    @property
+    def replaying(self) -> bool:
+        return self.n < len(self.calls)
+
+    def answer(self, x):
+        if not self.replaying:
+            return None
+        sx, sf, sg = self.calls[self.n]
+        x = np.asarray(x, dtype=float)
+        if sx.shape != x.shape or not np.array_equal(sx, x):
+            raise io.ResultsFileError(
+                f"The checkpoint {str(self.checkpoint)!r} does not replay: evaluation {self.n + 1} of the resumed run "
+                "asks for other designs than it recorded (another numpy or pymoo version?); "
+                f"{io.FRESH}."
+            )
+        self.n += 1
+        return sf.copy(), sg.copy()
+
+    def record(self, x, f, g):
+        self.calls.append(tuple(np.array(v, dtype=float) for v in (x, f, g)))
+        self.n += 1
 
 
 def baseline_metrics(space: DesignSpace, *, assembly: str, settings: Settings, wear: str, executor=None) -> dict:
@@ -500,7 +549,6 @@ def _new_state(problem, initial, seed, gens, fingerprint) -> dict:
     algorithm.setup(problem, termination=("n_gen", gens), seed=int(seed), verbose=False)
     return {
         "fingerprint": fingerprint,
-        "done": False,
         "algorithm": algorithm,
         "history": [],
         "np_random": np.random.RandomState(int(seed)).get_state(),
@@ -538,14 +586,55 @@ def _finished(state: dict, seed: int) -> SeedRun:
     )
 
 
-def _load_state(checkpoint, fingerprint):
-    state = io.load_checkpoint(checkpoint) if checkpoint is not None else None
-    if state is not None and state.get("fingerprint") != fingerprint:
-        raise InvalidInputError(
-            f"The '--resume' option found a checkpoint {str(checkpoint)!r} written with other settings; run "
-            "without --resume to start again, or give another --out directory."
+SEED_FORMAT = "linkwear NSGA-II run"
+RANDOM_FORMAT = "linkwear random search"
+
+
+def read_checkpoint(path, key: dict, kind: str = SEED_FORMAT) -> tuple | None:
+    """``(meta, arrays)`` of a checkpoint written with the content key ``key``, or None when there is none.
+
+    Raises
+    ------
+    ResultsFileError
+        One line, when the file is not such a checkpoint, or was written with other settings, another
+        mechanism description or another linkwear version (saying which).
+    """
+    if path is None or not Path(path).exists():
+        return None
+    meta, arrays = io.load_arrays(path, what="linkwear optimize checkpoint")
+    if meta.get("format") != kind or not isinstance(meta.get("key"), dict):
+        raise io.ResultsFileError(f"The file {str(path)!r} is not a {kind} checkpoint; {io.FRESH}.")
+    change = io.describe_difference(meta["key"], io.plain(key))
+    if change is not None:
+        raise io.ResultsFileError(
+            f"The '--resume' option found a checkpoint {str(path)!r} written with other settings: {change}; "
+            f"{io.FRESH}."
         )
-    return state
+    return meta, arrays
+
+
+def _seed_calls(path, meta, arrays) -> list:
+    calls = []
+    n = meta.get("calls")
+    if not isinstance(n, int) or n < 0:
+        raise io.ResultsFileError(f"The file {str(path)!r} is not a {SEED_FORMAT} checkpoint; {io.FRESH}.")
+    for i in range(n):
+        try:
+            call = tuple(np.asarray(arrays[f"{k}{i}"]) for k in "xfg")
+        except KeyError:
+            raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (evaluation {i + 1} of {n} is "
+                                      f"missing); {io.FRESH}.") from None  # fmt: skip
+        if any(v.dtype != np.float64 or v.ndim != 2 for v in call) or len({len(v) for v in call}) != 1:
+            raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed arrays; {io.FRESH}.")
+        calls.append(call)
+    return calls
+
+
+def _save_seed(path, key, tape, state, done):
+    arrays = {f"{k}{i}": v for i, call in enumerate(tape.calls) for k, v in zip("xfg", call, strict=True)}
+    meta = {"format": SEED_FORMAT, "key": key, "calls": len(tape.calls), "generations": len(state["history"]),
+            "done": bool(done)}  # fmt: skip
+    io.save_arrays(path, arrays, meta)
 
 
 def run_seed(
@@ -557,7 +646,7 @@ def run_seed(
     reference_point=REFERENCE_POINT,
     checkpoint=None,
     resume: bool = False,
-    fingerprint: str = "",
+    fingerprint: dict | None = None,
     label: str | None = None,
 ) -> SeedRun:
     """Run NSGA-II for ``gens`` generations from ``initial``, checkpointing after every generation.
@@ -567,35 +656,43 @@ def run_seed(
     problem : LinkageProblem
     initial : ndarray, shape (pop, n_var) [m], the initial population
     seed : int, pymoo's seed (and of the global random states during the run)
-    checkpoint : path or None, where the state is pickled after each generation
-    resume : bool, continue from ``checkpoint`` if it exists (a finished run is returned as it is)
-    fingerprint : str, the settings the checkpoint must have been written with
+    checkpoint : path or None, the ``.npz`` where every evaluation so far is stored after each generation
+    resume : bool, continue from ``checkpoint`` if it exists: the run is replayed from its seed with the stored
+        evaluations, then continued (a finished run is replayed whole, without evaluating anything)
+    fingerprint : dict, the content key (settings, mechanism, version) the checkpoint must have been written with
     label : str, progress-bar label (None: no bar)
 
     Returns
     -------
     SeedRun
     """
-    state = _load_state(checkpoint, fingerprint) if resume else None
-    if state is not None and state["done"]:
-        return state["result"]
-    if state is None:
-        state = _new_state(problem, initial, seed, gens, fingerprint)
-    else:
-        state["algorithm"].problem.executor = problem.executor
-    bar = _bar(gens, label, len(state["history"]))
+    key = io.plain(fingerprint or {})
+    found = read_checkpoint(checkpoint, key) if resume else None
+    calls = _seed_calls(checkpoint, *found) if found is not None else []
+    replayed = found[0].get("generations", 0) if found is not None else 0
+    state = _new_state(problem, initial, seed, gens, key)
+    tape = _Tape(calls, checkpoint)
+    problem.tape = tape
+    bar = _bar(gens, label, min(int(replayed), gens) if isinstance(replayed, int) else 0)
     try:
         with _caller_random_state():
             while state["algorithm"].has_next():
+                live = not tape.replaying
                 _next_generation(state, reference_point)
-                if checkpoint is not None:
-                    io.save_checkpoint(checkpoint, state)
-                bar.update(1) if bar is not None else None
+                if live and checkpoint is not None:
+                    _save_seed(checkpoint, key, tape, state, done=False)
+                if live and bar is not None:
+                    bar.update(1)
     finally:
+        problem.tape = None
         bar.close() if bar is not None else None
+    if tape.replaying:
+        raise io.ResultsFileError(
+            f"The checkpoint {str(checkpoint)!r} holds more evaluations than this run makes; {io.FRESH}."
+        )
     result = _finished(state, seed)
-    if checkpoint is not None:
-        io.save_checkpoint(checkpoint, {"fingerprint": fingerprint, "done": True, "result": result})
+    if checkpoint is not None and not (found is not None and found[0].get("done") is True):
+        _save_seed(checkpoint, key, tape, state, done=True)
     return result
 
 
@@ -708,6 +805,20 @@ def representative_record(space, front: Front, baseline: dict, seeds: list) -> d
         "pin_wear_changes": {p.name: float(v) for p, v in zip(space.mechanism.pins, pins, strict=True)},
         "metrics": metric_record(_take(front.metrics, i)),
     }
+
+
+def representative_reason(front: Front, config: StudyConfig) -> str | None:
+    """Why no design is the representative, and what to change, in one line (None when there is one)."""
+    if representative_index(front) is not None:
+        return None
+    floor = f"{config.floor:g}"
+    if not len(front):
+        return (f"no design of the {config.seeds} run(s) met every constraint (it assembles, and step, clearance and "
+                f"duty >= {floor} x the baseline's) in {config.gens} generations of {config.pop}; try more --gens, "
+                "--pop or --seeds, or a lower --floor")  # fmt: skip
+    return (f"none of the {len(front)} front designs has a gait error f1 <= 1 (the baseline's; the best has "
+            f"{float(np.min(front.f[:, 0])):.3f}); try more --gens, --pop or --seeds, or a lower --floor than "
+            f"{floor}")  # fmt: skip
 
 
 def nearest_dominating_record(space, front: Front, baseline: dict) -> dict | None:
@@ -836,16 +947,37 @@ def random_search(
     fingerprint: str = "",
     progress: str | None = None,
 ) -> RandomSearch:
-    """Evaluate ``n`` uniform samples of the box in one batch (reused from ``checkpoint`` on resume)."""
-    state = _load_state(checkpoint, fingerprint) if resume else None
-    if state is not None and state["done"]:
-        return state["result"]
-    designs = describe(problem, uniform_sample(problem.space, n, seed), progress=progress)
+    """Evaluate ``n`` uniform samples of the box in one batch (reused from ``checkpoint``, an ``.npz``, on resume)."""
+    key = io.plain(fingerprint or {})
+    found = read_checkpoint(checkpoint, key, RANDOM_FORMAT) if resume else None
+    x = uniform_sample(problem.space, n, seed)
+    if found is not None:
+        metrics = _stored_metrics(checkpoint, found[1], x, problem)
+        designs = Front(x=x, lengths=problem.space.lengths(x), f=problem.criteria.judge(metrics)[0],
+                        metrics=metrics, seed_index=np.full(len(x), -1))  # fmt: skip
+    else:
+        designs = describe(problem, x, progress=progress)
     _, g = problem.criteria.judge(designs.metrics)
     result = RandomSearch(seed=int(seed), designs=designs, g=g)
-    if checkpoint is not None:
-        io.save_checkpoint(checkpoint, {"fingerprint": fingerprint, "done": True, "result": result})
+    if checkpoint is not None and found is None:
+        arrays = {"x": x, **{f"metric_{k}": np.asarray(v) for k, v in designs.metrics.items()}}
+        io.save_arrays(checkpoint, arrays, {"format": RANDOM_FORMAT, "key": key, "done": True})
     return result
+
+
+def _stored_metrics(path, arrays, x, problem) -> dict:
+    expected = _empty_metrics(len(problem.space.mechanism.pins), problem.criteria.wear)
+    stored = arrays.get("x")
+    ok = stored is not None and stored.shape == x.shape and np.array_equal(stored, x)
+    metrics = {}
+    for k, empty in expected.items():
+        v = arrays.get(f"metric_{k}")
+        ok = ok and v is not None and v.shape[:1] == (len(x),) and v.shape[1:] == empty.shape[1:]
+        ok = ok and v.dtype.kind in "fb"
+        metrics[k] = v
+    if not ok:
+        raise io.ResultsFileError(f"The checkpoint {str(path)!r} does not hold this random search; {io.FRESH}.")
+    return metrics
 
 
 # ---------------------------------------------------------------------------------------- floors and study
@@ -879,7 +1011,7 @@ class _Context:
     seeds: tuple
     checkpoint_dir: Path | None
     resume: bool
-    fingerprint: str
+    fingerprint: dict
     progress: bool
     log: object
 
@@ -904,9 +1036,9 @@ def _optimize_floors(ctx: _Context, floors: tuple) -> FloorRun:
             seed=seed,
             gens=ctx.config.gens,
             reference_point=ctx.config.reference_point,
-            checkpoint=ctx.path(f"floor-{floors[1]:g}-seed-{n}.pkl"),
+            checkpoint=ctx.path(f"floor-{floors[1]:g}-seed-{n}.npz"),
             resume=ctx.resume,
-            fingerprint=f"{ctx.fingerprint}|floors={floors!r}|seed={seed}",
+            fingerprint={**ctx.fingerprint, "floors": list(floors), "seed": int(seed)},
             label=label if ctx.progress else None,
         )
         ctx.log(
@@ -919,7 +1051,7 @@ def _optimize_floors(ctx: _Context, floors: tuple) -> FloorRun:
 
 
 def _clear_checkpoints(directory: Path):
-    for pattern in ("floor-*-seed-*.pkl", "random.pkl"):
+    for pattern in ("floor-*-seed-*.npz", "random.npz"):
         for path in directory.glob(pattern):
             path.unlink()
 
@@ -1058,9 +1190,9 @@ def run_optimization(
         ctx.problem(config.floors),
         config.samples,
         seeds["random"],
-        checkpoint=ctx.path("random.pkl"),
+        checkpoint=ctx.path("random.npz"),
         resume=resume,
-        fingerprint=f"{ctx.fingerprint}|random={seeds['random']}",
+        fingerprint={**ctx.fingerprint, "random": int(seeds["random"])},
         progress="random search" if progress else None,
     )
     return OptimizationResult(
@@ -1091,7 +1223,7 @@ def _context(space, baseline, config, mode, executor, seeds, checkpoint_dir, res
         seeds=tuple(seeds["runs"]),
         checkpoint_dir=directory,
         resume=resume,
-        fingerprint=io.to_json(record),
+        fingerprint={"linkwear": __version__, "mechanism": io.mechanism_record(space.mechanism), "settings": record},
         progress=progress,
         log=log or (lambda message: None),
     )
@@ -1194,6 +1326,7 @@ def summary_record(result: OptimizationResult) -> dict:
         "nearest_dominating": nearest_dominating_record(result.space, result.front, result.baseline),
         "weight_independent": weight_independent(result.front, result.baseline),
         "representative": rep,
+        "representative_reason": representative_reason(result.front, result.config),
         "family": family_selection(rows, rep),
         "weights": weight_check(result.criteria, result.front, result.config.weights),
         "hypervolume_final": hv_final,

@@ -8,8 +8,10 @@ torque cross-checks (energy method and Exudyn, :mod:`linkwear.verify`); then it 
 table and builds ``summary.json`` and ``report.html``.
 
 Each stage is a function that reads earlier stages' results from ``DIR/stages/<name>/`` and writes its own
-outputs there (atomically), and last a marker ``done.json`` with the hash of its settings (and of the stages it
-reads). With ``resume=True`` a stage whose marker, hash and outputs are all in place is skipped; an unfinished
+outputs there (atomically): ``result.json`` and, for the stages whose objects later stages draw, ``result.npz``
+(data only, see :func:`linkwear.studies.io.save_objects`), and last a marker ``done.json`` with the hash of its
+settings (and of the stages it reads, the mechanism description's content and linkwear's version). With
+``resume=True`` a stage whose marker, hash and outputs are all in place is skipped; an unfinished
 optimisation, Sobol or tolerance stage continues from its own checkpoints. Every random step is seeded from
 :attr:`RecipeConfig.seed` and every seed is recorded, so a resumed run gives the same ``summary.json`` as an
 uninterrupted one (only the ``timing`` key differs).
@@ -158,19 +160,23 @@ class Context:
         return self.out / "stages" / name
 
     def result(self, name: str) -> dict:
-        """An earlier stage's ``result.json``."""
-        return json.loads((self.dir(name) / "result.json").read_text(encoding="utf-8"))
+        """An earlier stage's ``result.json`` (ResultsFileError, one line, when it cannot be read back)."""
+        return io.read_json_object(self.dir(name) / "result.json", what="linkwear stage result")
 
-    def pickled(self, name: str, file: str = "result.pkl"):
-        return io.load_checkpoint(self.dir(name) / file)
+    def objects(self, name: str, file: str = "result.npz"):
+        """An earlier stage's objects, rebuilt from its ``result.npz`` (data only; never unpickled)."""
+        path = self.dir(name) / file
+        if not path.is_file():
+            raise io.ResultsFileError(f"The stage result {str(path)!r} is missing; {io.FRESH}.")
+        return io.load_objects(path)
 
     def write_result(self, name: str, record: dict, objects=None) -> list:
-        """Write ``result.json`` (and ``result.pkl`` with ``objects``) into the stage's folder; returns the paths."""
+        """Write ``result.json`` (and ``result.npz`` with ``objects``) into the stage's folder; returns the paths."""
         paths = [self.dir(name) / "result.json"]
         io.write_json(paths[0], record)
         if objects is not None:
-            paths.append(self.dir(name) / "result.pkl")
-            io.save_checkpoint(paths[1], objects)
+            paths.append(self.dir(name) / "result.npz")
+            io.save_objects(paths[1], objects)
         return paths
 
 
@@ -208,7 +214,7 @@ def stage_hash(stage: Stage, config: RecipeConfig, hashes: dict) -> str:
     record = config.record()
     text = json.dumps(
         {"stage": stage.name, "version": __version__, "settings": {k: record[k] for k in stage.keys},
-         "deps": {d: hashes[d] for d in stage.deps}},
+         "deps": {d: hashes[d] for d in stage.deps}, "mechanism": io.mechanism_fingerprint(_mech())},
         sort_keys=True,
     )  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -236,25 +242,33 @@ class Progress:
 
 
 def _marker(ctx: Context, stage: Stage) -> dict | None:
+    """The stage's ``done.json`` (None when there is none; ResultsFileError, one line, when it is not a marker)."""
     path = ctx.dir(stage.name) / "done.json"
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
+    if not path.exists():
         return None
+    marker = io.read_json_object(path, what="linkwear stage marker", keys=("hash", "outputs", "wall_s"))
+    outputs = marker["outputs"]
+    if not isinstance(outputs, list) or not all(isinstance(p, str) for p in outputs):
+        raise io.ResultsFileError(f"The file {str(path)!r} is not a linkwear stage marker; {io.FRESH}.")
+    return marker
 
 
 def _is_done(ctx: Context, stage: Stage, digest: str) -> bool:
     marker = _marker(ctx, stage)
     if marker is None or marker.get("hash") != digest:
         return False
-    return all((ctx.out / p).is_file() and (ctx.out / p).stat().st_size > 0 for p in marker.get("outputs", []))
+    outputs = marker["outputs"]
+    if any(p.endswith(".pkl") for p in outputs):  # written by a linkwear that pickled: never read, so redone
+        return False
+    return all((ctx.out / p).is_file() and (ctx.out / p).stat().st_size > 0 for p in outputs)
 
 
 def _prepare(ctx: Context, stage: Stage, digest: str):
     """Empty the stage's folder, except its checkpoints when resuming a stage started with the same settings."""
     folder = ctx.dir(stage.name)
     started = folder / "started.json"
-    keep = ctx.resume and started.is_file() and json.loads(started.read_text(encoding="utf-8")).get("hash") == digest
+    keep = ctx.resume and started.is_file() and io.read_json_object(
+        started, what="linkwear stage record", keys=("hash",))["hash"] == digest  # fmt: skip
     if folder.is_dir():
         for item in folder.iterdir():
             if keep and item.name in ("checkpoints", "started.json"):
@@ -313,7 +327,7 @@ def reproduce(out, *, config: RecipeConfig | None = None, executor: Executor | N
             ctx.invocation = {"started_at": started, "wall_s": time.perf_counter() - t0, "resumed": resume}
         marker = run_stage(ctx, stage, digest)
         progress.line(n, stage.name, f"done in {marker['wall_s']:.1f} s")
-    return json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    return io.read_json_object(out / "summary.json", what="linkwear reproduce summary")
 
 
 # ------------------------------------------------------------------------------------ the study stages
@@ -365,10 +379,10 @@ def _stage_optimize(ctx: Context, mode: str) -> list:
     record = result.summary()
     record["front_rows"] = opt.family_rows(result.space, result.front, result.baseline, result.seeds["runs"])
     rep = record["representative"]
-    ctx.log("representative: none (no front design has f1 <= 1)" if rep is None else
+    ctx.log(f"representative: none: {record['representative_reason']}" if rep is None else
             f"representative {rep['design']}: wear reduction {100 * rep['wear_reduction']:.1f} %, f1 "
             f"{rep['f1']:.3f}")  # fmt: skip
-    return paths + ctx.write_result(name, record, result)
+    return paths + ctx.write_result(name, record)
 
 
 def _stage_representative(ctx: Context, mode: str) -> list:
@@ -436,7 +450,7 @@ def _stage_sobol(ctx: Context, mode: str) -> list:
     for policy in ("shrink", "indicator"):
         res = sens.sobol_study(mech, _jansen(mech), box=cfg.sobol_box, n=cfg.sobol_n, seed=cfg.seed,
                                nan_policy=policy, assembly=mode, settings=cfg.settings(), executor=ctx.executor,
-                               checkpoint=ctx.dir(name) / "checkpoints" / f"{policy}.pkl",
+                               checkpoint=ctx.dir(name) / "checkpoints" / f"{policy}.npz",
                                progress=False)  # fmt: skip
         results[policy] = res
         record[policy] = {"indices": res.indices(), "policy": res.policy, "n": res.n, "seed": res.seed,
@@ -454,7 +468,7 @@ def _stage_tolerance(ctx: Context, mode: str) -> list:
     for key, lengths in _assembling_designs(ctx, mode).items():
         res = tol.tolerance(mech, lengths, _jansen(mech), sigmas_pct=cfg.sigmas_pct, builds=cfg.builds, seed=cfg.seed,
                             floor=cfg.tolerance_floor, assembly=mode, settings=cfg.settings(), executor=ctx.executor,
-                            checkpoint=ctx.dir(name) / "checkpoints" / f"{key}.pkl", progress=False)  # fmt: skip
+                            checkpoint=ctx.dir(name) / "checkpoints" / f"{key}.npz", progress=False)  # fmt: skip
         results[key] = res
         record["designs"][key] = {"levels": res.levels(), "nominal_reduction": res.nominal_reduction,
                                   "nominal_feasible": res.nominal_feasible, "seed": res.seed,
@@ -552,27 +566,27 @@ def _stage_figures(ctx: Context, mode: str) -> list:
     from ..report import figures_paper as fp
     from ..report import figures_sensitivity as fs
 
-    evs = {**ctx.pickled(f"evaluate-{mode}"), **ctx.pickled(f"representative-{mode}")}
+    evs = {**ctx.objects(f"evaluate-{mode}"), **ctx.objects(f"representative-{mode}")}
     evs = {k: ev for k, ev in evs.items() if ev is not None and bool(ev.assembles[0])}
     paths = _save(ctx, fp.plot_schematic(evs["jansen"]).figure, f"schematic-{mode}")
     paths += _save(ctx, fp.figure_kinematics(evs["jansen"]), f"kinematics-{mode}")
     paths += _save(ctx, fp.figure_dynamics(evs["jansen"]), f"dynamics-{mode}")
     paths += _copy_optimize_figures(ctx, mode)
     paths += _save(ctx, fp.figure_comparison(_labelled(evs)), f"comparison-{mode}")
-    envelopes = ctx.pickled(f"envelope-{mode}")
+    envelopes = ctx.objects(f"envelope-{mode}")
     envelope = envelopes.get("representative") or envelopes.get("paper_design")
-    elasticity = ctx.pickled(f"elasticity-{mode}")
+    elasticity = ctx.objects(f"elasticity-{mode}")
     fig = fp.figure_sensitivity(envelope, elasticity) if envelope is not None else _note_figure(
         "no optimised design to compare: the front has no design with f1 <= 1", fs.plot_elasticity, elasticity)
     paths += _save(ctx, fig, f"sensitivity-{mode}")
-    sobol = ctx.pickled(f"sobol-{mode}")
+    sobol = ctx.objects(f"sobol-{mode}")
     paths += _save(ctx, fp.figure_sobol({"wear (shrink policy)": sobol["shrink"],
                                          "assembly indicator": sobol["indicator"]}), f"sobol-{mode}")  # fmt: skip
-    tolerances = ctx.pickled(f"tolerance-{mode}")
+    tolerances = ctx.objects(f"tolerance-{mode}")
     toler = tolerances.get("representative") or tolerances.get("paper_design")
     fig = fs.plot_tolerance(toler) if toler is not None else _note_figure("no optimised design to tolerance")
     paths += _save(ctx, fig, f"tolerance-{mode}")
-    paths += _save(ctx, fp.figure_torque_check(_labelled(ctx.pickled(f"verify-{mode}"))), f"torque-check-{mode}")
+    paths += _save(ctx, fp.figure_torque_check(_labelled(ctx.objects(f"verify-{mode}"))), f"torque-check-{mode}")
     return paths
 
 

@@ -8,22 +8,24 @@ process pool or a Dask cluster speeds it up unchanged. Wear is the per-cycle tot
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.util
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
-from .. import kinematics
+from .. import __version__, kinematics
 from ..errors import InvalidInputError
 from ..evaluate import Settings
 from ..execution import Executor, evaluate_batch, progress_bar, spawn_seeds
 from ..mechanism import load_mechanism
 from ..space import DesignSpace
 from ..wear import WEAR_FORMS
+from . import io
 from .designs import check_variables
-from .io import load_checkpoint, save_checkpoint
 
 NAN_POLICIES = ("error", "shrink", "indicator")
 """What the Sobol study does with samples whose output is undefined (designs that do not assemble)."""
@@ -52,13 +54,18 @@ def total_wear(summary: dict, form: str) -> np.ndarray:
     return summary["wear_total_mean" if form == "mean" else "wear_total_exact"]
 
 
+BLOCKS_FORMAT = "linkwear evaluated blocks"
+
+
 def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=None, checkpoint=None, label=None):
     """:func:`evaluate_batch` on blocks of :data:`BLOCK` designs, checkpointing after each block.
 
     Parameters
     ----------
     lengths : ndarray, shape (n_design, n_length) [m]
-    checkpoint : path or None; a matching checkpoint (same designs, mode and settings) is resumed
+    checkpoint : path or None, an ``.npz`` (data only); the blocks of a checkpoint with the same content key (the
+        same designs, mechanism description, mode, settings and linkwear version) are reused, one with another
+        key is replaced, and a file that is not such a checkpoint is refused (ResultsFileError, one line)
     label : str or None, progress-bar label
 
     Returns
@@ -68,8 +75,7 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
     mech = load_mechanism(mech)
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
     key = _fingerprint(mech, lengths, assembly, settings)
-    state = load_checkpoint(checkpoint) if checkpoint else None
-    parts = state["parts"] if state and state.get("key") == key else []
+    parts = _load_blocks(checkpoint, key, lengths.shape[0]) if checkpoint else []
     starts = range(0, lengths.shape[0], BLOCK)
     bar = progress_bar(lengths.shape[0], label) if label else None
     try:
@@ -80,7 +86,7 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
             block = lengths[start : start + BLOCK]
             parts.append(evaluate_batch(mech, block, assembly=assembly, settings=settings, executor=executor))
             if checkpoint:
-                save_checkpoint(checkpoint, {"key": key, "parts": parts})
+                _save_blocks(checkpoint, key, parts)
             _update(bar, block.shape[0])
     finally:
         if bar is not None:
@@ -88,14 +94,50 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
+def _save_blocks(path, key, parts):
+    fields = list(parts[0])
+    arrays = {f"b{n}_{k}": np.asarray(part[k]) for n, part in enumerate(parts) for k in fields}
+    io.save_arrays(path, arrays, {"format": BLOCKS_FORMAT, "key": key, "blocks": len(parts), "fields": fields})
+
+
+def _load_blocks(path, key, n_design) -> list:
+    """The stored blocks of a checkpoint with this ``key`` (none when there is no file or it has another key)."""
+    if not Path(path).exists():
+        return []
+    meta, arrays = io.load_arrays(path, what="linkwear checkpoint")
+    fields, blocks = meta.get("fields"), meta.get("blocks")
+    if meta.get("format") != BLOCKS_FORMAT or not isinstance(fields, list) or not isinstance(blocks, int):
+        raise io.ResultsFileError(f"The file {str(path)!r} is not a linkwear checkpoint of evaluated designs; "
+                                  f"{io.FRESH}.")  # fmt: skip
+    if meta.get("key") != key:
+        return []  # another study's blocks: replaced as this one goes (never reused)
+    parts = []
+    for n in range(blocks):
+        try:
+            part = {k: arrays[f"b{n}_{k}"] for k in fields}
+        except KeyError:
+            raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (block {n + 1} of {blocks} is "
+                                      f"incomplete); {io.FRESH}.") from None  # fmt: skip
+        size = min(BLOCK, n_design - n * BLOCK)
+        if "assembles" not in part or any(v.shape[:1] != (size,) or v.dtype.kind not in "biuf" for v in part.values()):
+            raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed blocks; {io.FRESH}.")
+        parts.append(part)
+    return parts
+
+
 def _update(bar, n):
     if bar is not None:
         bar.update(n)
 
 
-def _fingerprint(mech, lengths, assembly, settings) -> str:
-    text = f"{mech.name}|{mech.path}|{assembly}|{settings!r}|{lengths.shape}".encode()
-    return hashlib.sha256(text + lengths.tobytes()).hexdigest()
+def _fingerprint(mech, lengths, assembly, settings) -> dict:
+    """The content key of a set of designs to evaluate: designs, mechanism content, mode, settings, version."""
+    record = dataclasses.asdict(settings) if settings is not None else None
+    return io.plain({
+        "linkwear": __version__, "mechanism": io.mechanism_record(mech), "assembly": mech.assembly(assembly).name,
+        "settings": record, "designs": [list(lengths.shape), hashlib.sha256(lengths.tobytes()).hexdigest()],
+        "block": BLOCK,
+    })  # fmt: skip
 
 
 def require_assembles(mech, designs: dict, *, assembly=None, settings=None, executor=None) -> dict:
