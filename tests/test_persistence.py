@@ -1,0 +1,382 @@
+"""Results folders are untrusted: nothing read back runs code, bad files give one line, resume is keyed by content,
+one run per folder (a lock file), and every study takes --resume and --force."""
+
+import json
+import os
+import pickle
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from linkwear import Settings, execution
+from linkwear.cli import build_parser, interrupted, main
+from linkwear.errors import InvalidInputError
+from linkwear.evaluate import evaluate
+from linkwear.mechanism import load_mechanism
+from linkwear.studies import io as study_io
+from linkwear.studies import optimize as opt
+from linkwear.studies import paper
+from linkwear.studies import sensitivity as sens
+from linkwear.studies import tolerance as tol
+
+OPTIMIZE = ["optimize", "--assembly", "paper", "--quick", "--pop", "4", "--gens", "2", "--seeds", "1", "--samples", "2",
+            "--angles", "8", "--clearance-floors", "none"]  # fmt: skip
+SOBOL = ["sensitivity", "sobol", "--assembly", "paper", "--n", "4", "--angles", "8", "--vars", "c",
+         "--nan-policy", "shrink"]  # fmt: skip
+TOLERANCE = ["tolerance", "--assembly", "paper", "--design", "b=41.5", "--sigmas", "1", "--builds", "2", "--angles",
+             "8"]  # fmt: skip
+ELASTICITY = ["sensitivity", "elasticity", "--assembly", "paper", "--vars", "c", "--angles", "8"]
+
+
+class Boom:
+    """A pickle that, when loaded, writes a marker file: the attack of a crafted checkpoint."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return exec, (f"open({self.marker!r}, 'w').write('code ran')",)
+
+
+def _plant(path: Path, marker: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(pickle.dumps(Boom(marker)))
+
+
+def _plant_npz_object(path: Path, marker: Path):
+    """An .npz whose array holds the malicious object (only np.load(allow_pickle=True) would unpickle it)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as fh:
+        np.savez(fh, __meta__=np.array([Boom(marker)], dtype=object))
+
+
+def _one_line(err: str) -> str:
+    lines = [ln for ln in err.strip().splitlines() if ln.startswith("linkwear: error")]
+    assert "Traceback" not in err and len(lines) == 1, err
+    return lines[0]
+
+
+def _run(argv, capsys) -> tuple:
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+# ------------------------------------------------------------------------------------- malicious files
+OPTIMIZE_NAMES = ("checkpoints/floor-0.85-seed-0.pkl", "checkpoints/random.pkl", "checkpoint.pkl", "result.pkl")
+OPTIMIZE_NEW = ("checkpoints/floor-0.85-seed-0.npz", "checkpoints/random.npz")
+BLOCK_NAMES = ("checkpoint.pkl", "checkpoint.npz")
+
+
+def test_malicious_pickles_under_every_name_never_run(tmp_path, capsys):
+    marker = tmp_path / "MARKER"
+    cases = [("opt", OPTIMIZE, OPTIMIZE_NEW), ("sobol", SOBOL, ("checkpoint.npz",)),
+             ("tol", TOLERANCE, ("checkpoint.npz",))]  # fmt: skip
+    for folder, argv, new_names in cases:
+        out = tmp_path / folder
+        # 1. everything planted, the run record too: refused in one line at the first file read
+        for name in OPTIMIZE_NAMES + OPTIMIZE_NEW + BLOCK_NAMES + (study_io.RUN, "summary.json", study_io.LOCK):
+            _plant(out / name, marker)
+        code, _, err = _run([*argv, "--out", str(out), "--resume"], capsys)
+        assert code == 2 and "run.json" in _one_line(err)
+        assert not marker.exists()
+        # 2. a genuine run, then every checkpoint it reads back replaced: refused in one line
+        shutil.rmtree(out)
+        assert main([*argv, "--out", str(out)]) == 0
+        for name in new_names:
+            _plant(out / name, marker)
+        code, _, err = _run([*argv, "--out", str(out), "--resume"], capsys)
+        assert code == 2 and "not a linkwear" in _one_line(err)
+        assert not marker.exists()
+        # 3. the same with an .npz that holds a pickled object
+        for name in new_names:
+            _plant_npz_object(out / name, marker)
+        code, _, err = _run([*argv, "--out", str(out), "--resume"], capsys)
+        assert code == 2 and new_names[0].split("/")[-1] in _one_line(err)
+        assert not marker.exists()
+        # 4. old pickle names only: ignored (said once), the run continues
+        for name in new_names:
+            (out / name).unlink()
+        for name in OPTIMIZE_NAMES + BLOCK_NAMES[:1]:
+            _plant(out / name, marker)
+        code, _, err = _run([*argv, "--out", str(out), "--resume"], capsys)
+        assert code == 0 and err.count("ignoring") == 1 and "pickle" in err, err
+        assert not marker.exists()
+
+
+def test_reproduce_refuses_planted_stage_files(tmp_path, capsys):
+    marker, out = tmp_path / "MARKER", tmp_path / "repro"
+    argv = ["reproduce", "--quick", "--out", str(out), "--resume"]
+    for stage in paper.recipe(paper.RecipeConfig.quick_settings()):
+        for name in ("done.json", "started.json", "result.json", "result.pkl", "result.npz", "checkpoints/a.pkl",
+                     "checkpoints/shrink.npz", "checkpoints/representative.npz",
+                     "checkpoints/floor-0.85-seed-0.npz"):  # fmt: skip
+            _plant(out / "stages" / stage.name / name, marker)
+    for name in (study_io.RUN, "summary.json", study_io.LOCK):
+        _plant(out / name, marker)
+    code, _, err = _run(argv, capsys)
+    assert code == 2 and "run.json" in _one_line(err)
+    _write_run_record(out, argv)  # a genuine run record: the stage files are read next
+    code, _, err = _run(argv, capsys)
+    assert code == 2 and "done.json" in _one_line(err) and "--force" in err
+    assert not marker.exists()
+
+
+def _write_run_record(out: Path, argv):
+    args = build_parser().parse_args(argv)
+    inputs = study_io.command_inputs(vars(args), mechanism=load_mechanism(paper.MECHANISM))
+    study_io.write_json(out / study_io.RUN, {"format": study_io.RUN_FORMAT, "command": "reproduce", "inputs": inputs})
+
+
+def test_every_reader_refuses_malicious_corrupt_and_empty_files(tmp_path):
+    marker = tmp_path / "MARKER"
+    real = tmp_path / "real.npz"
+    study_io.save_arrays(real, {"x": np.arange(1000.0)}, {"format": "x"})
+    truncated = real.read_bytes()[: real.stat().st_size // 2]
+    ctx = paper.Context(out=tmp_path / "r", config=paper.RecipeConfig.quick_settings(), executor=None, resume=True,
+                        log=lambda message: None)  # fmt: skip
+    stage = paper.recipe(ctx.config)[0]
+    folder = ctx.dir(stage.name)
+    space = opt.design_space(load_mechanism("jansen"), opt.StudyConfig.quick())
+    problem = opt.LinkageProblem(space, opt.Criteria({}, 0.5, (0.85,) * 3), assembly="paper",
+                                 settings=Settings(angles=8))  # fmt: skip
+    readers = {
+        "result.npz": lambda: ctx.objects(stage.name),
+        "result.json": lambda: ctx.result(stage.name),
+        "done.json": lambda: paper._is_done(ctx, stage, "x"),
+        "started.json": lambda: paper._prepare(ctx, stage, "x"),
+        "blocks.npz": lambda: sens.evaluate_blocks("jansen", np.ones((1, 13)), checkpoint=folder / "blocks.npz"),
+        "seed.npz": lambda: opt.run_seed(problem, np.ones((4, space.n_var)), seed=1, gens=1, resume=True,
+                                         checkpoint=folder / "seed.npz"),
+        "random.npz": lambda: opt.random_search(problem, 2, 1, resume=True, checkpoint=folder / "random.npz"),
+    }
+    contents = {"pickle": lambda p: _plant(p, marker), "object npz": lambda p: _plant_npz_object(p, marker),
+                "empty": lambda p: p.write_bytes(b""), "garbage": lambda p: p.write_bytes(b"\x00garbage{["),
+                "truncated": lambda p: p.write_bytes(truncated), "NaN JSON": lambda p: p.write_text('{"hash": NaN}'),
+                "foreign JSON": lambda p: p.write_text("[1, 2]")}  # fmt: skip
+    for name, read in readers.items():
+        for kind, make in contents.items():
+            folder.mkdir(parents=True, exist_ok=True)
+            make(folder / name)
+            with pytest.raises(study_io.ResultsFileError) as info:
+                read()
+            message = str(info.value)
+            assert "\n" not in message and name in message and "--force" in message, (name, kind, message)
+            assert not marker.exists(), (name, kind)
+
+
+def test_stage_objects_round_trip_as_data_and_foreign_classes_are_refused(tmp_path, jansen):
+    ev = evaluate(jansen, jansen.default_lengths(), assembly="paper", settings=Settings(angles=12, method="dense"))
+    res = sens.SobolResult(("c",), np.array([0.1]), np.array([np.nan]), np.array([0.2]), np.array([0.01]), 4, 0, 1, 2,
+                           np.array([[1.0, 2.0]]), {"name": "shrink", "scale": 0.9, "box": (0.1, np.inf)})  # fmt: skip
+    path = tmp_path / "result.npz"
+    study_io.save_objects(path, {"jansen": ev, "sobol": res, "none": None})
+    back = study_io.load_objects(path)
+    assert back["none"] is None and back["jansen"].mechanism is jansen
+    for f in ("lengths", "pin_force", "crank_torque", "wear_mean", "pos", "ill"):
+        assert np.array_equal(getattr(ev, f), getattr(back["jansen"], f), equal_nan=True), f
+    assert back["jansen"].settings == ev.settings
+    assert back["sobol"].policy == res.policy and np.array_equal(back["sobol"].S1_conf, res.S1_conf, equal_nan=True)
+    # a tree that names anything but linkwear's data classes is refused, never imported
+    tree, arrays = study_io.to_data(ev)
+    for cls in ("os:system", "subprocess:Popen", "linkwear.evaluate:evaluate", "builtins:exec"):
+        tree["class"] = cls
+        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                            "tree": tree})  # fmt: skip
+        with pytest.raises(study_io.ResultsFileError, match="holds"):
+            study_io.load_objects(path)
+
+
+def test_nothing_in_the_studies_imports_pickle_or_loads_pickled_arrays():
+    import ast
+
+    for module in (study_io, opt, paper, sens, tol):
+        tree = ast.parse(Path(module.__file__).read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] + ([node.module] if isinstance(node, ast.ImportFrom) else [])
+                assert not {"pickle", "dill", "cloudpickle", "marshal", "shelve"} & set(names), module.__name__
+            if isinstance(node, ast.keyword) and node.arg == "allow_pickle":
+                assert isinstance(node.value, ast.Constant) and node.value.value is False, module.__name__
+
+
+# -------------------------------------------------------------------------- corrupt files, temporary files
+def test_a_garbage_old_checkpoint_does_not_break_later_runs(tmp_path, capsys):
+    out = tmp_path / "tol"
+    out.mkdir()
+    (out / "checkpoint.pkl").write_bytes(b"garbage, not a pickle")
+    for extra in ([], ["--force"]):
+        code, _, err = _run([*TOLERANCE, "--out", str(out), *extra], capsys)
+        assert code == 0 and "ignoring 1 pickle file" in err and "Traceback" not in err
+
+
+def test_truncated_and_empty_checkpoints_are_refused_in_one_line(tmp_path, capsys):
+    out = tmp_path / "opt"
+    assert main([*OPTIMIZE, "--out", str(out)]) == 0
+    capsys.readouterr()
+    seed = out / "checkpoints" / "floor-0.85-seed-0.npz"
+    whole = seed.read_bytes()
+    for data in (whole[: len(whole) // 2], b"", b"PK\x03\x04 not really a zip"):
+        seed.write_bytes(data)
+        code, _, err = _run([*OPTIMIZE, "--out", str(out), "--resume"], capsys)
+        assert code == 2 and "floor-0.85-seed-0.npz" in _one_line(err) and "--force" in err
+
+
+def test_temporary_files_of_a_killed_save_are_removed_on_the_next_run(tmp_path, capsys):
+    out = tmp_path / "el"
+    leftovers = [out / ".summary.json.k2j3.tmp", out / "sub" / ".checkpoint.npz.x9.tmp"]
+    for path in leftovers:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"half a file")
+    keep = out / "notes.tmp"
+    keep.write_text("not ours")
+    code, _, err = _run([*ELASTICITY, "--out", str(out)], capsys)
+    assert code == 0 and "removed 2 temporary file(s)" in err
+    assert not any(p.exists() for p in leftovers) and keep.exists()
+
+
+# ---------------------------------------------------------------------------------------- content keys
+def _leg(tmp_path, **replace) -> Path:
+    text = load_mechanism_text("jansen")
+    for old, new in replace.items():
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "leg.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def load_mechanism_text(name):
+    from importlib import resources
+
+    return (resources.files("linkwear.mechanisms") / f"{name}.toml").read_text(encoding="utf-8")
+
+
+GROUND = 'G = ["-a", "-l"]'
+
+
+def test_resume_after_editing_the_description_is_refused_naming_it(tmp_path, capsys):
+    leg = _leg(tmp_path)
+    runs = [(OPTIMIZE, "opt"), (TOLERANCE, "tol"), (SOBOL, "sobol")]
+    for argv, name in runs:
+        assert main([*argv, str(leg), "--out", str(tmp_path / name)]) == 0
+    leg.write_text(leg.read_text(encoding="utf-8").replace(GROUND, 'G = ["-a", "-l*1.02"]'), encoding="utf-8")
+    capsys.readouterr()
+    for argv, name in runs:
+        code, _, err = _run([*argv, str(leg), "--out", str(tmp_path / name), "--resume"], capsys)
+        line = _one_line(err)
+        assert code == 2 and "the mechanism description leg.toml changed" in line and "--force" in line, line
+    # the same description under another name is the same input: it resumes
+    shutil.copy(leg, tmp_path / "copy.toml")
+    assert main([*OPTIMIZE, str(leg), "--out", str(tmp_path / "opt"), "--force"]) == 0
+    assert main([*OPTIMIZE, str(tmp_path / "copy.toml"), "--out", str(tmp_path / "opt"), "--resume"]) == 0
+
+
+def test_resume_with_another_setting_names_it(tmp_path, capsys):
+    out = tmp_path / "repro"
+    _write_run_record(out, ["reproduce", "--quick", "--out", str(out), "--resume"])
+    code, _, err = _run(["reproduce", "--quick", "--seed", "1", "--out", str(out), "--resume"], capsys)
+    assert code == 2 and "the setting 'settings.seed' differs (0 when" in _one_line(err)
+
+
+def test_library_blocks_of_an_edited_mechanism_are_never_reused(tmp_path):
+    leg = _leg(tmp_path)
+    before = load_mechanism(str(leg))
+    leg.write_text(leg.read_text(encoding="utf-8").replace(GROUND, 'G = ["-a", "-l*1.02"]'), encoding="utf-8")
+    after = load_mechanism(str(leg))
+    lengths = np.stack([before.default_lengths()] * 3)
+    ckpt, settings = tmp_path / "blocks.npz", Settings(angles=16)
+    stale = sens.evaluate_blocks(before, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+    resumed = sens.evaluate_blocks(after, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+    fresh = sens.evaluate_blocks(after, lengths, assembly="paper", settings=settings)
+    assert not np.array_equal(stale["wear_total_mean"], fresh["wear_total_mean"])
+    for key in fresh:
+        assert np.array_equal(resumed[key], fresh[key], equal_nan=True), key
+
+
+def test_optimize_checkpoint_key_covers_the_description_content(tmp_path):
+    leg = _leg(tmp_path)
+    config = opt.StudyConfig.quick(pop=4, gens=2, seeds=1, samples=2, settings=Settings(angles=8))
+    ckpt = tmp_path / "checkpoints"
+    opt.run_optimization(str(leg), assembly="paper", config=config, checkpoint_dir=ckpt, progress=False)
+    leg.write_text(leg.read_text(encoding="utf-8").replace(GROUND, 'G = ["-a", "-l*1.02"]'), encoding="utf-8")
+    with pytest.raises(InvalidInputError, match="other settings: the mechanism description leg.toml changed"):
+        opt.run_optimization(str(leg), assembly="paper", config=config, checkpoint_dir=ckpt, resume=True,
+                             progress=False)  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------- one run, one folder
+def test_a_second_live_run_is_refused_and_a_stale_lock_taken_over(tmp_path, capsys):
+    out = tmp_path / "busy"
+    env = {**os.environ, "LINKWEAR_PROGRESS": "0"}
+    long = [*OPTIMIZE[:5], "20", "--gens", "100000", *OPTIMIZE[8:]]  # still running when the second starts
+    cmd = [sys.executable, "-m", "linkwear.cli", *long, "--out", str(out)]
+    first = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / study_io.LOCK).is_file() or not (out / study_io.LOCK).read_text():
+            assert first.poll() is None and time.monotonic() < deadline, "the first run never took its lock"
+            time.sleep(0.05)
+        second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+        assert first.poll() is None, "the first run ended before the second was refused"
+        assert second.returncode == 2
+        line = _one_line(second.stderr)
+        assert f"in use by another linkwear run (process {first.pid} on" in line and "another --out" in line
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    held = json.loads((out / study_io.LOCK).read_text())
+    assert held["pid"] == first.pid and held["host"]
+    code, _, err = _run([*OPTIMIZE, "--out", str(out)], capsys)
+    assert code == 0 and f"took over the stale lock of process {first.pid}" in err
+    assert not (out / study_io.LOCK).exists()
+
+
+def test_a_finished_folder_needs_resume_or_force(tmp_path, capsys):
+    out = tmp_path / "done"
+    assert main([*ELASTICITY, "--out", str(out)]) == 0
+    capsys.readouterr()
+    code, _, err = _run([*ELASTICITY, "--out", str(out)], capsys)
+    assert code == 2 and "holds a finished run" in _one_line(err) and "--force" in err
+    assert main([*ELASTICITY, "--out", str(out), "--force"]) == 0
+    assert main([*ELASTICITY, "--out", str(out), "--resume"]) == 0
+
+
+@pytest.mark.parametrize("argv", [
+    ["optimize"], ["sensitivity", "envelope", "--design", "b=41"], ["sensitivity", "elasticity"],
+    ["sensitivity", "sobol"], ["tolerance", "--design", "b=41"], ["reproduce"],
+])  # fmt: skip
+def test_every_study_takes_resume_and_force(argv):
+    args = build_parser().parse_args([*argv, "--resume", "--force"])
+    assert args.resume is True and args.force is True
+
+
+# ------------------------------------------------------------------------------------ what the user is told
+def test_the_interrupt_message_names_the_resume_command(tmp_path, capsys, monkeypatch):
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(execution, "evaluate_batch", interrupt)
+    argv = [*OPTIMIZE, "--out", str(tmp_path / "x y")]
+    assert main(argv) == 130
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"interrupted; resume with: linkwear {' '.join(OPTIMIZE)} --out '{tmp_path / 'x y'}' --resume")
+    assert not (tmp_path / "x y" / study_io.LOCK).exists()
+    assert interrupted(["tolerance", "--force", "--resume"]) == "interrupted; resume with: linkwear tolerance --resume"
+    assert interrupted(["evaluate"]) == "interrupted"
+
+
+def test_optimize_without_a_representative_says_why_and_what_to_change(tmp_path, capsys):
+    code, out, _ = _run([*OPTIMIZE, "--floor", "2", "--out", str(tmp_path / "x")], capsys)
+    assert code == 0
+    line = next(ln for ln in out.splitlines() if ln.startswith("representative"))
+    assert line.startswith("representative: none: no design of the 1 run(s) met every constraint")
+    assert "--gens" in line and "lower --floor" in line
+    summary = json.loads((tmp_path / "x" / "summary.json").read_text(encoding="utf-8"))
+    assert summary["representative"] is None and summary["representative_reason"] in line
