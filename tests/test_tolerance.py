@@ -89,7 +89,7 @@ def test_a_resumed_run_equals_an_uninterrupted_one(jansen, optimised, tmp_path, 
     kwargs = {"sigmas_pct": [1.0, 2.0], "builds": 15, "seed": 2, "assembly": "paper", "settings": FAST,
               "progress": False}  # fmt: skip
     full = tol.tolerance(jansen, optimised, jansen.default_lengths(), **kwargs)
-    path = tmp_path / "ck.pkl"
+    path = tmp_path / "ck.npz"
     calls, stop = [], [3]  # the reference designs, one block of 10 builds, then the interruption
     original = sensitivity.evaluate_batch
 
