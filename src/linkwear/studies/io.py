@@ -174,7 +174,7 @@ _META = "__meta__"
 
 
 def save_arrays(path, arrays: dict, meta: dict):
-    """Write ``arrays`` (name -> numeric, bool or str ndarray) and a JSON ``meta`` record as one ``.npz``, atomically."""
+    """Write ``arrays`` (name -> numeric, bool or str ndarray) and a JSON ``meta`` record as one ``.npz`` (atomic)."""
     payload = {}
     for name, value in arrays.items():
         value = np.asarray(value)
@@ -561,11 +561,15 @@ def lock_folder(folder, *, command: str = "linkwear", log=None) -> Lock:
     for _ in range(20):
         fd = os.open(path, os.O_RDWR | os.O_CREAT, _MODE)
         try:
+            locked = False
             if fcntl is not None:
                 try:
                     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except OSError:
+                    locked = True
+                except BlockingIOError:
                     raise _in_use(folder, _lock_record(_read_fd(fd)), path) from None
+                except OSError:  # a file system without advisory locks: the recorded PID decides alone
+                    pass
             if not _same_file(path, fd):  # removed by its holder between our open and our lock: try again
                 os.close(fd)
                 continue
@@ -573,7 +577,7 @@ def lock_folder(folder, *, command: str = "linkwear", log=None) -> Lock:
             if held is not None and (held.get("pid"), held.get("host")) != (os.getpid(), _host()):
                 if held.get("host") != _host():
                     raise _in_use(folder, held, path)
-                if fcntl is None and _pid_alive(held["pid"]):
+                if not locked and _pid_alive(held["pid"]):
                     raise _in_use(folder, held, path)
                 if log is not None:
                     log(f"took over the stale lock of process {held['pid']} in {str(folder)!r} (that run is no "
