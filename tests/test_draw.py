@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.text import Text
 from PIL import Image
 
 from linkwear import InvalidInputError, Settings, builtin_names, evaluate, load_mechanism
@@ -112,6 +114,60 @@ def test_angle_and_labels_change_the_picture(capsys, tmp_path):
     assert np.mean(np.any(shots["0"] != shots["90"], axis=-1)) > 0.01
     dark = {k: np.mean(np.all(v < 80, axis=-1)) for k, v in shots.items()}
     assert dark["bare"] < dark["0"], "--no-labels should remove the (black) point names"
+
+
+def label_boxes(fig, dpi: int) -> list:
+    """(text, display box) of every non-empty text in the figure's axes, drawn at ``dpi`` (the text alone,
+    without a leader line)."""
+    fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    return [(t.get_text(), Text.get_window_extent(t, renderer)) for ax in fig.axes for t in ax.texts
+            if t.get_text().strip() and t.get_visible()]  # fmt: skip
+
+
+def overlapping(boxes: list) -> list:
+    return [(a, b) for n, (a, p) in enumerate(boxes) for b, q in boxes[n + 1 :]
+            if p.x0 < q.x1 and q.x0 < p.x1 and p.y0 < q.y1 and q.y0 < p.y1]  # fmt: skip
+
+
+@pytest.mark.parametrize("name,mode", CASES)
+def test_labels_never_overlap(name, mode):
+    mech = load_mechanism(name)
+    ev = evaluate(mech, assembly=mode, settings=Settings(angles=drawing.DRAW_ANGLES, method="dense"))
+    links = drawing.bar_labels(mech)
+    names = sorted(list(mech.points) + [links[frozenset(bar)] for body in mech.bodies for bar in body.bars
+                                        if frozenset(bar) in links])  # fmt: skip
+    for angle in (0, 90, 200):
+        ax = drawing.draw_linkage(ev, theta_index=drawing.angle_index(ev, angle))
+        for dpi in (100, 40):
+            boxes = label_boxes(ax.figure, dpi)
+            assert sorted(text for text, _ in boxes) == names  # every point and named link, once
+            assert overlapping(boxes) == [], f"{name} '{mode}' at {angle} deg, {dpi} dpi"
+
+
+def test_labels_never_overlap_side_by_side():
+    fig, _ = drawing.draw_modes_side_by_side("jansen", settings=Settings(angles=drawing.DRAW_ANGLES,
+                                                                         method="dense"))  # fmt: skip
+    boxes = label_boxes(fig, 100)
+    assert len(boxes) == 2 * 19  # 13 points and 6 named links, in each of the two modes
+    assert overlapping(boxes) == []
+
+
+def test_place_labels_spreads_labels_that_want_one_place():
+    fig = drawing.new_figure()
+    ax = fig.add_subplot()
+    ax.set_xlim(0, 100)
+    ax.set_ylim(0, 100)
+    ax.set_aspect("equal")
+    requests = [{"text": f"label {n}", "xy": (50.0, 50.0), "direction": np.array([1.0, 0.0]), "gap_pt": 2.0,
+                 "clear_mm": 0.0, "style": {"fontsize": 9}} for n in range(12)]  # fmt: skip
+    artists = drawing.place_labels(ax, requests)
+    assert len(artists) == 12
+    boxes = label_boxes(fig, 100)
+    assert len(boxes) == 12 and overlapping(boxes) == []
+    assert artists[0].xyann[0] > 0 and abs(artists[0].xyann[1]) < 1e-9  # the first takes the place it asks for
 
 
 def test_angle_index_and_frames():

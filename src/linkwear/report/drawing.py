@@ -234,7 +234,7 @@ def _draw_pose(ax, ev: Evaluation, design: int, theta_index: int, s: float, labe
     artists += _pins(ax, mech, at, s)
     artists += _foot_marker(ax, ev, design, theta_index, at, s)
     if labels:
-        artists += _point_labels(ax, mech, at) + _link_labels(ax, mech, at)
+        artists += _labels(ax, mech, at, s)
     return artists
 
 
@@ -260,24 +260,31 @@ def _foot_marker(ax, ev, design, theta_index, at, s) -> list:
     return [ax.add_patch(marker)]
 
 
-def _point_labels(ax, mech, at: dict) -> list:
+LABEL_GAP_PT = {"point": 3.0, "link": 2.5}
+"""Gap between a label's box and what it names (a pin's outer ring, a bar's midpoint) [pt]."""
+LABEL_PAD_PT = 2.0
+"""Clearance kept between two labels [pt], measured at the figure's dpi. Text boxes are whole pixels, so at another
+dpi a box can grow by up to a pixel: 2 pt keeps labels apart at every dpi from 36 up."""
+_TURNS_DEG = np.array([0, 25, -25, 50, -50, 75, -75, 100, -100, 130, -130, 160, -160, 180])
+_REACH = (1.0, 1.6, 2.4, 3.5, 5.0, 7.0, 10.0)
+"""Candidate placements of a label: its preferred direction turned by these angles [deg], at these multiples of
+its gap (further out only when every nearer place is taken)."""
+
+
+def _labels(ax, mech, at: dict, s: float) -> list:
+    """Point names and link names, placed so that no two labels overlap (see :func:`place_labels`)."""
     centre = np.mean(list(at.values()), axis=0)
-    artists = []
+    requests = []
+    ring = _outer_ring_radius(mech, s)
     for name, p in at.items():
         away = p - centre
         norm = np.hypot(*away)
-        direction = away / norm if norm > 0 else np.array([0.7, 0.7])
-        artists.append(ax.annotate(name, p, xytext=11 * direction, textcoords="offset points", ha="center",
-                                   va="center", fontsize=9, fontweight="bold", zorder=6))  # fmt: skip
-    return artists
-
-
-def _link_labels(ax, mech, at: dict) -> list:
-    """Each bar's length name beside its midpoint (outside the body, so that no bar is hidden)."""
+        requests.append({"text": name, "xy": p, "direction": away / norm if norm > 0 else np.array([0.7, 0.7]),
+                         "clear_mm": ring.get(name, 0.0), "gap_pt": LABEL_GAP_PT["point"],
+                         "style": {"fontsize": 9, "fontweight": "bold", "zorder": 6}})  # fmt: skip
     texts = bar_labels(mech)
-    artists = []
     for body, colour in zip(mech.bodies, body_colours(mech), strict=True):
-        centre = np.mean([at[p] for p in body.points], axis=0)
+        body_centre = np.mean([at[p] for p in body.points], axis=0)
         for p, q in body.bars:
             text = texts.get(frozenset((p, q)))
             if text is None:
@@ -285,22 +292,146 @@ def _link_labels(ax, mech, at: dict) -> list:
             mid = 0.5 * (at[p] + at[q])
             along = at[q] - at[p]
             normal = np.array([-along[1], along[0]]) / max(float(np.hypot(*along)), 1e-12)
-            if np.dot(normal, mid - centre) < 0:
+            if np.dot(normal, mid - body_centre) < 0:  # outside the body, so that no bar is hidden
                 normal = -normal
-            artists.append(
-                ax.annotate(
-                    text,
-                    mid,
-                    xytext=8 * normal,
-                    textcoords="offset points",
-                    color=colour,
-                    fontsize=8,
-                    fontstyle="italic",
-                    ha="center",
-                    va="center",
-                    zorder=4,
-                )
-            )
+            requests.append({"text": text, "xy": mid, "direction": normal, "clear_mm": 0.0,
+                             "gap_pt": LABEL_GAP_PT["link"],
+                             "style": {"fontsize": 8, "fontstyle": "italic", "color": colour, "zorder": 4}})
+    segments = [(at[p], at[q]) for body in mech.bodies for p, q in body.bars]
+    symbols = [(at[name][0] - 1.3 * s, at[name][1] - 2.0 * s, at[name][0] + 1.3 * s, at[name][1])
+               for name in mech.ground]  # the ground symbols, below their pivots (see _ground_symbol)
+    symbols += [(*(at[name] - r), *(at[name] + r)) for name, r in ring.items()]
+    return place_labels(ax, requests, segments=segments, symbols=symbols)
+
+
+def _outer_ring_radius(mech, s: float) -> dict:
+    """Radius of the outermost pin ring at each pin point [mm] (see :func:`_pins`)."""
+    counts = {}
+    for pin in mech.pins:
+        counts[pin.point] = counts.get(pin.point, 0) + 1
+    radii = {point: 0.42 * s * (1.0 + 0.55 * (count - 1)) for point, count in counts.items()}
+    radii[mech.foot_point] = max(radii.get(mech.foot_point, 0.0), 0.6 * s)
+    return radii
+
+
+def _renderer(fig):
+    """The figure's renderer (an Agg canvas is attached to a figure that has none that can render)."""
+    canvas = fig.canvas
+    if not hasattr(canvas, "get_renderer"):
+        canvas = FigureCanvasAgg(fig)
+    return canvas.get_renderer()
+
+
+def _crossings(boxes: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """How many segments (shape (m, 2, 2)) pass through each box (shape (n, 4): x0, y0, x1, y1); Liang-Barsky."""
+    if segments.size == 0:
+        return np.zeros(len(boxes), dtype=int)
+    p0, d = segments[None, :, 0], segments[None, :, 1] - segments[None, :, 0]  # (1, m, 2)
+    t0, t1 = np.zeros((len(boxes), len(segments))), np.ones((len(boxes), len(segments)))
+    hit = np.ones_like(t0, dtype=bool)
+    for axis in (0, 1):
+        lo, hi = boxes[:, axis, None], boxes[:, axis + 2, None]
+        step, start = d[..., axis], p0[..., axis]
+        flat = step == 0.0
+        hit &= ~flat | ((start >= lo) & (start <= hi))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a, b = (lo - start) / step, (hi - start) / step
+        t0 = np.maximum(t0, np.where(flat, -np.inf, np.minimum(a, b)))
+        t1 = np.minimum(t1, np.where(flat, np.inf, np.maximum(a, b)))
+    return np.count_nonzero(hit & (t0 <= t1), axis=1)
+
+
+def _overlaps(boxes: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """Which of ``others`` overlap each of ``boxes`` (both shape (n, 4): x0, y0, x1, y1): shape (n_boxes, n_others)."""
+    b, o = boxes[:, None, :], others[None, :, :]
+    return (o[..., 0] < b[..., 2]) & (b[..., 0] < o[..., 2]) & (o[..., 1] < b[..., 3]) & (b[..., 1] < o[..., 3])
+
+
+_TEXT_SIZES: dict = {}
+"""Width and height [px] of a label's text, by text, style and dpi (placing the labels of a GIF's frames)."""
+
+
+def _text_size(ax, renderer, text: str, style: dict) -> np.ndarray:
+    key = (text, ax.figure.dpi, tuple(sorted((k, str(v)) for k, v in style.items() if k not in ("color", "zorder"))))
+    if key not in _TEXT_SIZES:
+        probe = ax.annotate(text, (0.0, 0.0), xycoords="axes pixels", ha="center", va="center", **style)
+        box = probe.get_window_extent(renderer)
+        probe.remove()
+        _TEXT_SIZES[key] = np.array([box.width, box.height])
+    return _TEXT_SIZES[key]
+
+
+def place_labels(ax, requests: list, *, segments=(), symbols=()) -> list:
+    """Add text labels to ``ax`` so that no two overlap, each as near as it can be to where it belongs.
+
+    Each label tries its preferred direction first, then that direction turned further and further, then the same
+    at larger distances (a thin leader line joins a label placed far out to what it names). A place is taken only
+    if its box keeps :data:`LABEL_PAD_PT` from every label placed before (measured with the renderer, in display
+    units, at the figure's current size); among those inside the axes it prefers the one that covers the fewest
+    symbols and bars. Labels are placed in the order given.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes, with its limits and aspect set
+    requests : list of dict with ``text``, ``xy`` (data), ``direction`` (unit vector), ``gap_pt`` (gap from the
+        anchor's clearance circle [pt]), ``clear_mm`` (radius of the anchor's symbol [data units]) and ``style``
+        (Text properties)
+    segments : sequence of ((x, y), (x, y)) in data units, bars a label should not cover
+    symbols : sequence of (x0, y0, x1, y1) in data units, boxes of symbols a label should not cover
+
+    Returns
+    -------
+    list of matplotlib Annotation, one per request
+    """
+    fig = ax.figure
+    renderer = _renderer(fig)
+    ax.apply_aspect()
+    to_px = ax.transData.transform
+    pt = fig.dpi / 72.0
+    frame = ax.get_window_extent(renderer)
+    scale = float(np.hypot(*(to_px((1.0, 0.0)) - to_px((0.0, 0.0)))))  # px per data unit (equal aspect)
+    segs = np.array([to_px(np.asarray(seg, dtype=float)) for seg in segments]).reshape(-1, 2, 2)
+    sym = np.array([[*to_px(box[:2]), *to_px(box[2:])] for box in symbols]).reshape(-1, 4)
+    turns = np.radians(_TURNS_DEG)
+    cos, sin = np.tile(np.cos(turns), len(_REACH)), np.tile(np.sin(turns), len(_REACH))
+    rank = np.repeat(np.arange(len(_REACH)), len(turns))
+    reaches = np.asarray(_REACH)[rank]
+    penalty = 2.0 * rank + np.tile(np.abs(_TURNS_DEG), len(_REACH)) / 60.0
+    pad = np.array([-1.0, -1.0, 1.0, 1.0]) * LABEL_PAD_PT * pt
+    placed, artists = np.zeros((0, 4)), []
+    for req in requests:
+        anchor = to_px(np.asarray(req["xy"], dtype=float))
+        half = _text_size(ax, renderer, req["text"], req["style"]) / 2.0
+        reach0 = req["clear_mm"] * scale + req["gap_pt"] * pt
+        d = np.asarray(req["direction"], dtype=float)
+        u = np.stack([d[0] * cos - d[1] * sin, d[0] * sin + d[1] * cos], axis=1)  # every candidate direction
+        # the box's centre so far out along u that its nearest point is reach x reach0 from the anchor
+        centres = anchor + u * (reaches * reach0 + np.abs(u) @ half)[:, None]
+        cands = np.hstack([centres - half, centres + half])
+        free = ~np.any(_overlaps(cands + pad, placed), axis=1)
+        inside = (cands[:, 0] >= frame.x0) & (cands[:, 1] >= frame.y0) & (cands[:, 2] <= frame.x1) \
+            & (cands[:, 3] <= frame.y1)
+        cost = (np.where(inside, 0.0, 1e3) + 6.0 * np.count_nonzero(_overlaps(cands, sym), axis=1)
+                + 3.0 * _crossings(cands, segs) + penalty)  # fmt: skip
+        if np.any(free):
+            best = int(np.argmin(np.where(free, cost, np.inf)))
+            centre, far = centres[best], rank[best] >= 2
+        else:  # every candidate collides: straight out, beyond the labels in the way
+            reach = _REACH[-1]
+            while True:
+                reach *= 1.25
+                centre = anchor + d * (reach * reach0 + np.abs(d) @ half)
+                if not np.any(_overlaps(np.hstack([centre - half, centre + half])[None] + pad, placed)):
+                    break
+            far = True
+        leader = None
+        if far:  # far from what it names: a thin leader line
+            leader = {"arrowstyle": "-", "lw": 0.6, "color": req["style"].get("color", "0.3"), "shrinkA": 0.0,
+                      "shrinkB": req["clear_mm"] * scale / pt + 1.0}  # fmt: skip
+        ann = ax.annotate(req["text"], req["xy"], xytext=tuple((centre - anchor) / pt), textcoords="offset points",
+                          ha="center", va="center", arrowprops=leader, **req["style"])  # fmt: skip
+        placed = np.vstack([placed, np.hstack([centre - half, centre + half])])
+        artists.append(ann)
     return artists
 
 
