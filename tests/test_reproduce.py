@@ -1,5 +1,6 @@
 """linkwear reproduce: every output of a --quick run exists and parses, claims are judged, a killed run resumes."""
 
+import contextlib
 import csv
 import html
 import io
@@ -8,9 +9,11 @@ import os
 import re
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import pytest
@@ -20,10 +23,13 @@ from linkwear import verify
 from linkwear.cli import main
 from linkwear.execution import Executor
 from linkwear.report.figures_paper import figure_torque_check
+from linkwear.report import drawing
+from linkwear.report.html import render_report
 from linkwear.report.latex import Table, to_csv, to_latex
 from linkwear.studies import io as study_io
 from linkwear.studies import paper
 from linkwear.studies import paper_claims as pc
+from linkwear.studies import paper_findings
 
 CLAIM_KEYS = ("claim", "paper", "linkwear", "difference", "verdict")
 
@@ -42,10 +48,20 @@ PAPER_NUMBERS = (
 
 
 def quick_run(tmp_path_factory) -> Path:
-    """One ``linkwear reproduce --quick`` per test session, shared by the checks (and the browser test)."""
+    """One ``linkwear reproduce --quick`` per test session, shared by the checks (and the browser test).
+
+    Its stderr (with the progress lines on) is kept beside it, in ``reproduce-quick.stderr``.
+    """
     out = tmp_path_factory.getbasetemp() / "reproduce-quick"
     if not (out / "stages" / "report" / "done.json").is_file():
-        assert main(["reproduce", "--quick", "--out", str(out)]) == 0
+        err, progress = io.StringIO(), os.environ.pop("LINKWEAR_PROGRESS", None)
+        try:
+            with contextlib.redirect_stderr(err):
+                assert main(["reproduce", "--quick", "--out", str(out)]) == 0
+        finally:
+            if progress is not None:
+                os.environ["LINKWEAR_PROGRESS"] = progress
+            (out.parent / "reproduce-quick.stderr").write_text(err.getvalue(), encoding="utf-8")
     return out
 
 
@@ -151,6 +167,96 @@ def test_report_holds_every_section_claim_and_figure(quick, summary):
     assert "src=\"figures/" not in text and "http://" not in text and "https://" not in text  # nothing external
     for key in ("linkwear", "numpy", "pymoo", "SALib"):
         assert summary["versions"][key] in text
+
+
+def png_dpi(path) -> tuple:
+    """(x, y) resolution [dpi] from a PNG's pHYs chunk (None if it has none), read from the bytes."""
+    data = path.read_bytes()
+    pos = 8
+    while pos < len(data):
+        length, kind = struct.unpack(">I4s", data[pos : pos + 8])
+        body = data[pos + 8 : pos + 8 + length]
+        assert zlib.crc32(kind + body) == struct.unpack(">I", data[pos + 8 + length : pos + 12 + length])[0]
+        if kind == b"pHYs":
+            x, y, unit = struct.unpack(">IIB", body)
+            assert unit == 1, "pixels per metre"
+            return (x * 0.0254, y * 0.0254)
+        if kind == b"IEND":
+            break
+        pos += 12 + length
+    return None
+
+
+def test_every_figure_is_legible(quick, summary):
+    pngs = sorted((quick / "figures").glob("*.png"))
+    assert {f"figures/{p.name}" for p in pngs} == {n for n in summary["files"]["figures"] if n.endswith(".png")}
+    for path in pngs:
+        dpi = png_dpi(path)
+        assert dpi is not None, f"{path.name} has no pHYs chunk"
+        assert min(dpi) >= paper.MIN_DPI - 0.01 >= 99.99, (path.name, dpi)  # 100 dpi is 3937 px/m
+    assert summary["settings"]["dpi"] >= 100 and summary["settings"]["gif_dpi"] >= 100
+    with Image.open(quick / summary["files"]["animation"]) as gif:  # a GIF has no dpi: its size says it
+        assert gif.size == (2 * round(drawing.FIGSIZE[0] * 100), round(drawing.FIGSIZE[1] * 100))
+
+
+def test_expected_findings_are_notes_not_errors(quick):
+    err = (quick.parent / "reproduce-quick.stderr").read_text(encoding="utf-8")
+    assert "[21/21] report" in err, "the progress lines were captured"
+    # the paper's optimised lengths are not a physical leg: a finding, said once, as a note
+    notes = [ln for ln in err.splitlines() if "do not assemble" in ln]
+    assert len(notes) == 2, notes  # the evaluation, and the drawing of both modes
+    assert any("figures-modes: note: the paper's optimised lengths do not assemble in mode 'strandbeest'" in ln
+               and "J5" in ln for ln in notes), notes  # fmt: skip
+    assert "The design does not assemble" not in err  # the wording of an AssemblyError (exit 1 elsewhere)
+    for line in err.splitlines():
+        assert not re.search(r"\b(error|warning|traceback|exception)\b", line, re.I), line
+
+
+def _section(text: str, start: str, end: str) -> str:
+    return text[text.index(start) : text.index(end)]
+
+
+def test_report_reads_findings_then_claims_then_settings(quick, summary):
+    text = (quick / "report.html").read_text(encoding="utf-8")
+    order = ["id='findings'", "id='wrong'", "id='physical'", "id='modes'", "id='claims'", "id='run'",
+             "id='figures'", "id='tables'"]  # fmt: skip
+    positions = [text.index(anchor) for anchor in order]
+    assert positions == sorted(positions), "findings, then the claims table, then settings, seeds and versions"
+    assert text.index("<table") > text.index("id='findings'")  # nothing but the lead before the findings
+    findings = _section(text, "id='findings'", "id='claims'")
+    wrong = _section(findings, "id='wrong'", "id='physical'")
+    n_wrong = summary["verdict_counts"]["paper is wrong"]
+    assert n_wrong >= 5 and wrong.count("<li>") == n_wrong  # one plain sentence per claim the paper gets wrong
+    # the numbers in the findings are this run's, in both legs
+    modes = summary["findings"]["assembly_modes"]
+    for mode in ("paper", "strandbeest"):
+        assert f"duty of {modes[mode]['jansen']['duty']:.3f}" in wrong
+        assert f"step of {modes[mode]['jansen']['step_mm']:.1f} mm" in wrong
+    assert "not Jansen&#x27;s physical Strandbeest leg" in wrong
+    assert "do not assemble as the physical leg: step &#x27;J5&#x27;" in wrong
+    for statement in summary["findings"]["physical_leg"]:
+        assert html.escape(statement) in findings
+    settings = _section(text, "id='run'", "id='figures'")
+    for key in ("linkwear", "numpy", "pymoo", "SALib"):
+        assert summary["versions"][key] in settings
+    assert str(summary["seeds"]["base"]) in settings and "recipe settings" in settings
+
+
+def test_findings_follow_the_results(quick, summary):
+    """The findings are derived, never written in: change a result and the words change with it."""
+    changed = json.loads(json.dumps(summary))
+    changed["findings"]["assembly_modes"]["strandbeest"]["jansen"].update(duty=0.777, step_mm=12.3)
+    by_id = {e["id"]: e for e in changed["claims"]}
+    by_id["cond_max"]["linkwear"] = 4321.0
+    by_id["k_assembly"]["linkwear"] = "-2 %"
+    wrong = paper_findings.paper_errors(changed["claims"], changed["findings"])
+    assert any("duty of 0.777 and a step of 12.3 mm" in t for t in wrong)
+    assert any("up to 4321" in t for t in wrong) and any("only k -2 % does" in t for t in wrong)
+    by_id["k_assembly"]["verdict"] = "reproduced"  # a claim that holds is not listed as wrong
+    assert len(paper_findings.paper_errors(changed["claims"], changed["findings"])) == len(wrong) - 1
+    page = render_report(changed, [], quick, figures=paper.FIGURES, mode_figures=paper.MODE_FIGURES, gif=paper.GIF,
+                         modes=paper.MODES)  # fmt: skip
+    assert "duty of 0.777" in _section(page, "id='findings'", "id='claims'")
 
 
 def test_latex_escapes_special_characters():

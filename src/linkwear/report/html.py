@@ -1,11 +1,11 @@
 """The reproduce report: one self-contained HTML file (figures embedded, no scripts, no network) from a summary.
 
 :func:`write_report` reads the figures from the output folder and embeds them as ``data:`` URIs, so
-``report.html`` opens offline in any browser, on its own. It holds the run's settings, seeds, versions and
-timing; the paper-vs-linkwear comparison with a verdict per claim; the assembly-mode finding; what the study
-says about the physical Strandbeest leg; every figure; and every table (with links to their CSV, Markdown and
-LaTeX files beside the report).
-"""
+``report.html`` opens offline in any browser, on its own. It reads like a report: first the findings in plain
+words (what the paper gets wrong, what the physical Strandbeest leg does, how far the paper's numbers hold in its
+own assembly mode, the two assembly modes side by side), then the paper-vs-linkwear table with a verdict per
+claim, then the run's settings, seeds, versions and timing, and last every figure and every table (with links to
+their CSV, Markdown and LaTeX files beside the report)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ import html
 from pathlib import Path
 
 from ..studies.io import write_text
+from ..studies.paper_findings import paper_errors, paper_mode_statements
 from .latex import Table, format_cell, to_html
 
 VERDICT_CLASS = {"reproduced": "ok", "close": "close", "not reproduced": "bad", "paper is wrong": "wrong"}
@@ -37,6 +38,8 @@ figcaption { font-size: .9em; color: #333; margin-top: .3em; }
 .pair { display: grid; grid-template-columns: 1fr 1fr; gap: 1em; }
 .counts span { display: inline-block; padding: .2em .6em; margin-right: .5em; border-radius: .3em; }
 nav ul { columns: 2; } code { background: #f5f5f5; padding: 0 .2em; }
+.notice { background: #eef3fb; border-left: 4px solid #7a9cc6; padding: .4em .8em; }
+.findings li { margin-bottom: .45em; }
 .scroll { overflow-x: auto; }
 """
 
@@ -92,8 +95,9 @@ def _run_section(summary: dict) -> str:
                   for p, v in s["sobol"].items()]  # fmt: skip
         seeds += [(f"{mode}: tolerance ({k})", f"levels {v['level_seeds']}") for k, v in s["tolerance"].items()]
     return (
-        "<h2 id='run'>The run</h2><div class='pair'><div>" + _kv_table(run, "run") + _kv_table(seeds, "seeds")
-        + _kv_table(versions, "versions") + "</div><div>" + _kv_table(settings, "recipe settings") + "</div></div>"
+        "<h2 id='run'>Settings, seeds and versions</h2><div class='pair'><div>" + _kv_table(run, "run")
+        + _kv_table(seeds, "seeds") + _kv_table(versions, "versions") + "</div><div>"
+        + _kv_table(settings, "recipe settings") + "</div></div>"
     )
 
 
@@ -137,8 +141,8 @@ def _claims_section(summary: dict) -> str:
         "is the difference), <i>paper is wrong</i> where the model specification documents a problem in the claim. "
         "The last column is the same quantity for the physical leg, about which the paper makes no claim.</p>"
     )  # fmt: skip
-    return (f"<h2 id='claims'>Paper vs linkwear</h2>{intro}{_counts(summary)}<div class='scroll'><table>"
-            f"<thead>{head}</thead><tbody>{rows}</tbody></table></div>")  # fmt: skip
+    return (f"<h2 id='claims'>Paper vs linkwear, claim by claim</h2>{intro}{_counts(summary)}<div class='scroll'>"
+            f"<table><thead>{head}</thead><tbody>{rows}</tbody></table></div>")  # fmt: skip
 
 
 def _modes_table(findings: dict) -> str:
@@ -161,23 +165,15 @@ def _modes_table(findings: dict) -> str:
 
 
 def _modes_section(summary: dict, out: Path, mode_figures, gif: str) -> str:
-    modes = summary["findings"]["assembly_modes"]
-    fail = next((m["paper_design_failure"] for m in modes.values() if m["paper_design_failure"]), None)
-    text = (
-        "<p>The same link lengths close in several ways (each circle intersection has two branches). The leg the "
-        "paper analyses is <b>not</b> the physical Strandbeest: it is another assembly mode, with the b-d-e rocker "
-        "triangle folded below the line J1-G. Its numbers are reproduced only in that mode; under the same "
-        "definitions the physical leg has a duty near 0.62 and a step near 68 mm, not 0.20 and 43 mm.</p>"
-    )  # fmt: skip
-    if fail:
-        text += f"<p>The paper's optimised lengths do not assemble as a physical leg: <code>{_esc(fail)}</code></p>"
+    text = ("<p>The same link lengths close in several ways (each circle intersection has two branches): the "
+            "assembly modes. Jansen's holy numbers in each mode:</p>")  # fmt: skip
     figs = "".join(_figure(out / "figures" / f"{stem}.png", caption) for stem, caption in mode_figures)
     figs += _figure(out / "figures" / gif, "One crank revolution of Jansen's holy numbers in both assembly modes")
-    return f"<h2 id='modes'>The assembly-mode finding</h2>{text}{_modes_table(summary['findings'])}{figs}"
+    return f"<h3 id='modes'>The two assembly modes</h3>{text}{_modes_table(summary['findings'])}{figs}"
 
 
 def _physical_section(summary: dict) -> str:
-    items = "".join(f"<li>{_esc(s)}</li>" for s in summary["findings"]["physical_leg"])
+    items = "".join(f"<li>{_esc(t)}</li>" for t in summary["findings"]["physical_leg"])
     claims = [e for e in summary["claims"] if e["id"] in _HEADLINE]
     rows = "".join(
         f"<tr><td>{_esc(e['claim'])}</td><td class='num'>{_esc(value_text(e['paper'], e['format']))}</td>"
@@ -187,8 +183,23 @@ def _physical_section(summary: dict) -> str:
     )  # fmt: skip
     table = ("<table><caption>The paper's headline claims, in both legs</caption><tr><th>claim</th><th>paper</th>"
              f"<th>linkwear, paper's mode</th><th>linkwear, physical leg</th></tr>{rows}</table>")  # fmt: skip
-    return (f"<h2 id='physical'>What the study says about the physical Strandbeest leg</h2><ul>{items}</ul>"
+    return (f"<h3 id='physical'>What the physical Strandbeest leg does</h3><ul class='findings'>{items}</ul>"
             f"{table}")  # fmt: skip
+
+
+def _findings_section(summary: dict, out: Path, mode_figures, gif: str) -> str:
+    """The findings in plain words, from the judged claims and the stage results; first in the report."""
+    wrong = paper_errors(summary["claims"], summary["findings"])
+    own = paper_mode_statements(summary["claims"])
+    wrong_items = "".join(f"<li>{_esc(t)}</li>" for t in wrong) or "<li>Nothing: no claim is judged wrong.</li>"
+    own_items = "".join(f"<li>{_esc(t)}</li>" for t in own)
+    return (
+        "<section id='findings'><h2>Findings</h2>"
+        f"<h3 id='wrong'>What the paper gets wrong</h3><ul class='findings'>{wrong_items}</ul>"
+        f"{_physical_section(summary)}"
+        f"<h3 id='own-mode'>The paper's numbers in its own assembly mode</h3><ul class='findings'>{own_items}</ul>"
+        f"{_modes_section(summary, out, mode_figures, gif)}</section>"
+    )
 
 
 _HEADLINE = ("jansen_duty", "jansen_step", "jansen_wear_total", "crank_share", "dominated", "front_size", "r_wear",
@@ -225,8 +236,10 @@ def _tables_section(tables: list) -> str:
 
 
 def _contents(figures) -> str:
-    items = [("run", "The run"), ("claims", "Paper vs linkwear"), ("modes", "The assembly-mode finding"),
-             ("physical", "The physical Strandbeest leg"), ("figures", "Figures"), ("tables", "Tables")]  # fmt: skip
+    items = [("findings", "Findings"), ("wrong", "What the paper gets wrong"),
+             ("physical", "What the physical Strandbeest leg does"), ("modes", "The two assembly modes"),
+             ("claims", "Paper vs linkwear, claim by claim"), ("run", "Settings, seeds and versions"),
+             ("figures", "Figures"), ("tables", "Tables")]  # fmt: skip
     return "<nav><ul>" + "".join(f"<li><a href='#{a}'>{_esc(t)}</a></li>" for a, t in items) + "</ul></nav>"
 
 
@@ -248,14 +261,15 @@ def render_report(summary: dict, tables: list, out, *, figures, mode_figures, gi
     counts = summary["verdict_counts"]
     lead = (f"<p>Every figure and table of J. Wang's <i>Durability-Aware Multi-Objective Optimization of the Jansen "
             f"Linkage</i>, regenerated from scratch by linkwear {_esc(summary['linkwear_version'])}, beside the "
-            f"paper's own numbers: {counts['reproduced']} reproduced, {counts['close']} close, "
-            f"{counts['not reproduced']} not reproduced, and {counts['paper is wrong']} where the paper is wrong.</p>")
+            f"paper's own numbers: of {len(summary['claims'])} claims, {counts['reproduced']} reproduced, "
+            f"{counts['close']} close, {counts['not reproduced']} not reproduced, and {counts['paper is wrong']} "
+            "where the paper is wrong.</p>")  # fmt: skip
     if summary["quick"]:
-        lead += ("<p class='bad'><b>Quick settings</b> (coarse crank-angle grid, tiny optimisation and samples): a "
-                 "first look at every output, not a reproduction. Run <code>linkwear reproduce</code> without "
+        lead += ("<p class='notice'><b>Quick settings</b> (coarse crank-angle grid, tiny optimisation and samples): "
+                 "a first look at every output, not a reproduction. Run <code>linkwear reproduce</code> without "
                  "<code>--quick</code> for the paper's settings.</p>")  # fmt: skip
-    body = [f"<h1>{_esc(summary['title'])}</h1>", lead, _contents(figures), _run_section(summary),
-            _claims_section(summary), _modes_section(summary, out, mode_figures, gif), _physical_section(summary),
+    body = [f"<h1>{_esc(summary['title'])}</h1>", lead, _contents(figures),
+            _findings_section(summary, out, mode_figures, gif), _claims_section(summary), _run_section(summary),
             _figures_section(out, figures, modes), _tables_section(tables)]  # fmt: skip
     return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><meta name='viewport' "
             f"content='width=device-width, initial-scale=1'><title>{_esc(summary['title'])}</title>"

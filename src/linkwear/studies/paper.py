@@ -50,6 +50,10 @@ DESIGN_LABELS = {"jansen": "Jansen", "representative": "linkwear's optimum", "pa
 
 
 # ------------------------------------------------------------------------------------------- configuration
+MIN_DPI = 100
+"""The lowest resolution of any figure or animation the recipe writes, quick or not: below it labels blur."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class RecipeConfig:
     """Every setting of the recipe (the defaults are the paper's; :meth:`quick_settings` the small ones).
@@ -90,7 +94,7 @@ class RecipeConfig:
     verify_angles: int = 361
     verify_steps_per_sample: int = 10
     gif_frames: int = 48
-    gif_dpi: int = 80
+    gif_dpi: int = MIN_DPI
     dpi: int = 150
 
     @classmethod
@@ -99,7 +103,7 @@ class RecipeConfig:
         values = {
             "quick": True, "angles": 91, "fine_angles": 181, "pop": 16, "gens": 5, "seeds": 3, "samples": 100,
             "speeds_rev_s": (0.5, 4.0), "loads_N": (5.0, 100.0), "sobol_n": 32, "builds": 100,
-            "verify_angles": 36, "verify_steps_per_sample": 4, "gif_frames": 6, "gif_dpi": 40, "dpi": 60,
+            "verify_angles": 36, "verify_steps_per_sample": 4, "gif_frames": 6, "gif_dpi": MIN_DPI, "dpi": MIN_DPI,
         }  # fmt: skip
         values.update(overrides)
         return cls(**values)
@@ -349,8 +353,9 @@ def _stage_evaluate(ctx: Context, mode: str) -> list:
 
         record["paper_design"]["failure_message"] = failure_message(evs["paper_design"])
     ctx.log(f"Jansen: duty {jansen.duty[0]:.3f}, step {m_to_mm(jansen.step[0]):.1f} mm, total wear "
-            f"{1e15 * jansen.wear_total_mean[0]:.2f}e-15 m^3; paper's lengths assemble: "
-            f"{bool(evs['paper_design'].assembles[0])}")  # fmt: skip
+            f"{1e15 * jansen.wear_total_mean[0]:.2f}e-15 m^3; the paper's optimised lengths "
+            + ("assemble in this mode" if evs["paper_design"].assembles[0] else "do not assemble in this mode (a "
+               "finding of the report)"))  # fmt: skip
     return ctx.write_result(f"evaluate-{mode}", record, evs)
 
 
@@ -531,6 +536,8 @@ MODE_FIGURES = (
      "as a physical leg"),
 )  # fmt: skip
 GIF = "modes.gif"
+_MODE_FIGURE_DESIGNS = {"assembly-modes": "Jansen's holy numbers",
+                        "assembly-modes-paper-design": "the paper's optimised lengths"}  # fmt: skip
 
 
 def _figures_dir(ctx: Context) -> Path:
@@ -603,13 +610,15 @@ def _stage_figures_modes(ctx: Context, mode=None) -> list:
     """Both assembly modes side by side (Jansen, and the paper's lengths), and the animation of both modes."""
     from ..report import drawing
     from ..report.figures_paper import animate_modes
+    from .paper_findings import failure_detail
 
     mech, paths = _mech(), []
     settings = Settings(angles=drawing.DRAW_ANGLES, method="dense")
     for (stem, _), lengths in zip(MODE_FIGURES, (_jansen(mech), _paper_lengths(mech)), strict=True):
         fig, failures = drawing.draw_modes_side_by_side(mech, lengths, modes=MODES, settings=settings)
-        for mode_name, message in failures.items():
-            ctx.log(f"{stem}: {mode_name}: {message}")
+        for mode_name, message in failures.items():  # a finding, drawn as a note in its panel
+            ctx.log(f"note: {_MODE_FIGURE_DESIGNS[stem]} do not assemble in mode {mode_name!r} "
+                    f"({failure_detail(message)}); {stem}.png says so in that panel")  # fmt: skip
         paths += _save(ctx, fig, stem)
     evs = {f"mode '{m}'": evaluate(mech, _jansen(mech), assembly=m, settings=settings) for m in MODES}
     paths.append(Path(animate_modes(evs, _figures_dir(ctx) / GIF, frames=ctx.config.gif_frames,

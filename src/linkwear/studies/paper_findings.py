@@ -362,13 +362,19 @@ def _physical_statements(results: dict) -> list:
         f"of {j['flatness']:.4f} and a ripple of {j['ripple']:.3f}.",
         f"Its total pin wear is {j['wear_total_1e15_m3']:.1f}e-15 m³ per cycle, "
         f"{j['wear_total_1e15_m3'] / jp['wear_total_1e15_m3']:.1f} times the paper mode's; the crank bearing carries "
-        f"{_pct(j['crank_share'])} of it (the paper: 14 %), and the highest pin force is {j['peak_force_N']:.1f} N "
+        f"{_pct(j['crank_share'])} of it (the paper, for its mode: {_pct(pc.claim('crank_share').paper)}), and the "
+        f"highest pin force is {j['peak_force_N']:.1f} N "
         f"at {j['peak_force_pin']}.",
-        "The paper's optimised lengths do not assemble as a physical leg"
-        + (f": {pd['failure_message']}" if pd.get("failure_message") else ".") if not pd["assembles"]
-        else "The paper's optimised lengths assemble as a physical leg.",
+        "The paper's optimised lengths cannot be built as a physical leg: they do not assemble in its mode"
+        + (f" (step {pd['failure']['step']!r} cannot close)." if pd.get("failure") else ".")
+        if not pd["assembles"] else "The paper's optimised lengths assemble as a physical leg.",
     ]  # fmt: skip
     return out + _physical_study_statements(beest)
+
+
+def failure_detail(message: str) -> str:
+    """The part of an assembly failure message after its head ("The design does not assemble as ...: ")."""
+    return message.split(": ", 1)[1].rstrip(".") if ": " in message else message.rstrip(".")
 
 
 def _dominating(s: dict) -> str:
@@ -412,3 +418,105 @@ def findings(results: dict) -> dict:
         "modes": {mode: _mode_summary(_Mode(results, mode)) for mode in results},
         "physical_leg": _physical_statements(results),
     }
+
+
+# ------------------------------------------------------------------------------------------ in plain words
+def _text(value, spec: str) -> str:
+    """A value as the report prints it: lists in brackets, numbers with ``spec``, booleans yes/no."""
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_text(v, spec) for v in value) + "]"
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        return format(value, spec)
+    return str(value)
+
+
+def paper_errors(entries: list, findings: dict) -> list:
+    """What the paper gets wrong, one plain sentence (or two) per claim judged "paper is wrong", with linkwear's
+    numbers.
+
+    Parameters
+    ----------
+    entries : list of dict, the judged claims (:func:`claim_entries`)
+    findings : dict, :func:`findings` of the same results
+
+    Returns
+    -------
+    list of str: the assembly-mode finding first, then in the order of the claims
+    """
+    by_id = {e["id"]: e for e in entries}
+    modes = findings["assembly_modes"]
+    out = []
+    first = ("assembly_mode", "paper_design_physical")  # the finding that changes what the paper's numbers mean
+    for e in sorted(entries, key=lambda e: e["id"] not in first):  # stable: otherwise in the order of the claims
+        if e["verdict"] != "paper is wrong":
+            continue
+        cid, value, spec = e["id"], e["linkwear"], e["format"]
+        if cid == "assembly_mode":
+            p, b = modes["paper"]["jansen"], modes["strandbeest"]["jansen"]
+            duty, step = by_id["jansen_duty"], by_id["jansen_step"]
+            out.append(
+                "The leg the paper analyses is not Jansen's physical Strandbeest leg. The same link lengths close in "
+                "more than one way, and the paper's numbers belong to another assembly mode of them, with the b-d-e "
+                f"rocker triangle folded below the line J1-G: there linkwear finds a duty of {p['duty']:.3f} and a "
+                f"step of {p['step_mm']:.1f} mm (the paper: {duty['paper']:.3f} and {step['paper']:.1f} mm). As the "
+                f"physical leg the same lengths walk with a duty of {b['duty']:.3f} and a step of {b['step_mm']:.1f} "
+                "mm.")  # fmt: skip
+        elif cid == "paper_design_physical":
+            failure = modes["strandbeest"]["paper_design_failure"]
+            out.append(
+                "The paper calls its optimised lengths a Jansen-type leg, but they do not assemble as the physical "
+                "leg" + (f": {failure_detail(failure)}." if failure else ".")
+                + " They make a leg only in the paper's own assembly mode.")  # fmt: skip
+        elif cid == "cond_max":
+            out.append(
+                f"The paper says every crank angle is well-conditioned, cond(Φ_qᵀ) < {e['paper']:g}; linkwear finds "
+                f"up to {_text(value, '.4g')} (SI units). Such a bound depends on the units and the formulation, so "
+                "it says little about the mechanism.")  # fmt: skip
+        elif cid == "energy_torque":
+            out.append(
+                "The paper's 'independent' energy-method check of the crank torque is the same identity as the "
+                f"multiplier torque, so their agreement (linkwear: {_text(value, '.1e')}) checks bookkeeping, not "
+                "physics." + (f" {e['note']}" if e.get("note") else ""))  # fmt: skip
+        elif cid == "k_assembly":
+            breaks = {"neither": "neither sign does"}.get(value, f"only k {value} does") if value else "n/a"
+            out.append(f"The paper says that changing k by {e['paper']} breaks assembly; {breaks} (linkwear, at "
+                       "Jansen).")  # fmt: skip
+        elif cid == "jansen_ripple":
+            out.append(
+                f"The paper's Jansen velocity ripple, {_text(e['paper'], spec)}, comes from a crank-angle grid that "
+                f"counts its end point twice; on a periodic grid linkwear finds {_text(value, spec)}.")  # fmt: skip
+        else:
+            out.append(f"{e['claim']}: the paper {_text(e['paper'], spec)}, linkwear {_text(value, spec)}. "
+                       f"{e.get('problem') or ''}".strip())  # fmt: skip
+    return out
+
+
+def paper_mode_statements(entries: list) -> list:
+    """How far the paper's own numbers hold in its own assembly mode, in plain words (from the judged claims)."""
+    by_id = {e["id"]: e for e in entries}
+    out = []
+    for basis, what in (("jansen", "about Jansen's leg"), ("design", "about the optimised design"),
+                        ("study", "about the optimisation and sensitivity studies")):  # fmt: skip
+        group = [e for e in entries if e["basis"] == basis]
+        if not group:
+            continue
+        n = {v: sum(e["verdict"] == v for e in group) for v in pc.VERDICTS}
+        out.append(f"Of the paper's {len(group)} claims {what}, linkwear reproduces {n['reproduced']}, comes close "
+                   f"on {n['close']}, does not reproduce {n['not reproduced']}, and finds {n['paper is wrong']} "
+                   "wrong.")  # fmt: skip
+    wear = by_id.get("r_wear")
+    if wear is not None:
+        pd = (wear.get("paper_design") or {}).get("linkwear")
+        own = wear["linkwear"]
+        text = f"The paper says its optimised design cuts total wear by {_pct(wear['paper'])}"
+        if pd is not None:
+            text += f"; its printed lengths, evaluated by linkwear, cut it by {_pct(pd)}"
+        text += (f", and linkwear's own optimisation at the run's settings finds a design that cuts it by "
+                 f"{_pct(own)}." if own is not None else ", and linkwear's own optimisation at the run's settings "
+                 "finds no design with a gait error no worse than Jansen's.")  # fmt: skip
+        out.append(text)
+    return out
