@@ -624,11 +624,13 @@ def draw_modes_side_by_side(mechanism, lengths=None, *, modes=None, angle_deg: f
 
 
 def _not_assembled_panel(ax, mech, mode: str, message: str):
+    """A panel that says, as a plain note, that the design does not assemble in this mode, and where it fails."""
     ax.set_axis_off()
     ax.set_title(f"{mech.title}\nmode '{mode}'", fontsize=10)
-    wrapped = message.replace(": step", ":\nstep").replace(" fails at", "\nfails at").replace("; ", ";\n")
-    ax.text(0.5, 0.5, "DOES NOT ASSEMBLE\n" + wrapped, ha="center", va="center", fontsize=9, color=STANCE_COLOUR,
-            transform=ax.transAxes, wrap=True)  # fmt: skip
+    detail = message.split(": ", 1)[1] if ": " in message else message  # without the head naming the mode
+    wrapped = detail.replace(" fails at", "\nfails at").replace("; ", ";\n")
+    ax.text(0.5, 0.5, "The design does not close\nin this assembly mode:\n\n" + wrapped, ha="center", va="center",
+            fontsize=9, color="0.2", linespacing=1.4, transform=ax.transAxes, wrap=True)  # fmt: skip
 
 
 def save_figure(fig: Figure, path, *, dpi: int = 100) -> Path:
