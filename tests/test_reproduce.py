@@ -193,7 +193,7 @@ def test_every_figure_is_legible(quick, summary):
     for path in pngs:
         dpi = png_dpi(path)
         assert dpi is not None, f"{path.name} has no pHYs chunk"
-        assert min(dpi) >= paper.MIN_DPI - 0.01 >= 99.99, (path.name, dpi)  # 100 dpi is 3937 px/m
+        assert min(dpi) >= 99.99, (path.name, dpi)  # 100 dpi is 3937 px/m
     assert summary["settings"]["dpi"] >= 100 and summary["settings"]["gif_dpi"] >= 100
     with Image.open(quick / summary["files"]["animation"]) as gif:  # a GIF has no dpi: its size says it
         assert gif.size == (2 * round(drawing.FIGSIZE[0] * 100), round(drawing.FIGSIZE[1] * 100))

@@ -351,7 +351,7 @@ def figure_sobol(results: dict):
 
 
 # --------------------------------------------------------------------------------------------- animation
-def animate_modes(evs: dict, path, *, frames: int = 72, fps: int = 12, dpi: int = 60):
+def animate_modes(evs: dict, path, *, frames: int = 72, fps: int = 12, dpi: int = 100):
     """Write a GIF of one crank revolution of several evaluations side by side (label -> Evaluation), atomically.
 
     Each panel is :func:`linkwear.report.drawing.render_frames` of one evaluation (design 0); the panels of a frame

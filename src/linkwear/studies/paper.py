@@ -617,8 +617,8 @@ def _stage_figures_modes(ctx: Context, mode=None) -> list:
     for (stem, _), lengths in zip(MODE_FIGURES, (_jansen(mech), _paper_lengths(mech)), strict=True):
         fig, failures = drawing.draw_modes_side_by_side(mech, lengths, modes=MODES, settings=settings)
         for mode_name, message in failures.items():  # a finding, drawn as a note in its panel
-            ctx.log(f"note: {_MODE_FIGURE_DESIGNS[stem]} do not assemble in mode {mode_name!r} "
-                    f"({failure_detail(message)}); {stem}.png says so in that panel")  # fmt: skip
+            ctx.log(f"note: {_MODE_FIGURE_DESIGNS[stem]} do not assemble in mode {mode_name!r}, as its panel in "
+                    f"{stem}.png says: {failure_detail(message)}")  # fmt: skip
         paths += _save(ctx, fig, stem)
     evs = {f"mode '{m}'": evaluate(mech, _jansen(mech), assembly=m, settings=settings) for m in MODES}
     paths.append(Path(animate_modes(evs, _figures_dir(ctx) / GIF, frames=ctx.config.gif_frames,
