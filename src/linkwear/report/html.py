@@ -194,7 +194,7 @@ def _findings_section(summary: dict, out: Path, mode_figures, gif: str) -> str:
     wrong_items = "".join(f"<li>{_esc(t)}</li>" for t in wrong) or "<li>Nothing: no claim is judged wrong.</li>"
     own_items = "".join(f"<li>{_esc(t)}</li>" for t in own)
     return (
-        "<section id='findings'><h2>Findings</h2>"
+        "<section><h2 id='findings'>Findings</h2>"
         f"<h3 id='wrong'>What the paper gets wrong</h3><ul class='findings'>{wrong_items}</ul>"
         f"{_physical_section(summary)}"
         f"<h3 id='own-mode'>The paper's numbers in its own assembly mode</h3><ul class='findings'>{own_items}</ul>"
