@@ -4,7 +4,8 @@
 "optimize": ..., ...}}``, all JSON) into one judged entry per claim of :data:`paper_claims.CLAIMS`: the value in
 the paper's mode (from linkwear's own optimisation for the optimised design), the paper's printed lengths evaluated
 by linkwear, and the same quantity for the physical Strandbeest leg. :func:`findings` says what the study shows
-about the two assembly modes and the physical leg.
+about the two assembly modes and the physical leg; :func:`paper_errors` and :func:`paper_mode_statements` put the
+judged claims in plain words for the report. Every number in these sentences comes from the results.
 """
 
 from __future__ import annotations
