@@ -54,7 +54,7 @@ def cmd_evaluate(args) -> int:
     lengths = mech.lengths(parse_set(args.set))
     ev = evaluate(mech, lengths, assembly=args.assembly, settings=settings_from(args, method=args.method))
     record = evaluation_record(ev)
-    print(json.dumps(record, indent=2) if args.json else evaluation_text(record))
+    print(json.dumps(record, indent=2, allow_nan=False) if args.json else evaluation_text(record))
     if not record["assembles"]:
         if not args.json:
             print(f"linkwear evaluate: the design does not assemble in mode {ev.assembly!r}.", file=sys.stderr)
@@ -77,7 +77,7 @@ def cmd_mechanisms(args) -> int:
             }
         )
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps(rows, indent=2, allow_nan=False))
         return EXIT_OK
     for row in rows:
         print(f"{row['name']}: {row['title']}")

@@ -231,19 +231,61 @@ class Evaluation:
         return self.wear_mean[:, mask].sum(axis=1) / self.wear_total_mean
 
     def failure(self, design: int = 0) -> dict | None:
-        """Where design ``design`` fails to assemble (first failing step and angle ranges), or None."""
-        margin = self.step_margin
-        if margin is None:
-            kin = kinematics.solve(
-                self.mechanism, self.lengths[design : design + 1], self.assembly, self.theta, self.settings.omega
-            )
-            return kinematics.failure_report(self.mechanism, kin, 0)
-        kin = kinematics.Kinematics(self.theta, self.settings.omega, None, None, None, margin[design : design + 1])
-        return kinematics.failure_report(self.mechanism, kin, 0)
+        """Where design ``design`` fails to assemble (first failing step and angle ranges), or None.
+
+        A design that assembles at every grid angle but not between two of them (see
+        :func:`linkwear.kinematics.refine_margin`) gets the report of that step, with ``between_grid`` True.
+        """
+        return _failure(self.mechanism, self.lengths[design], self.assembly, self.theta, self.settings.omega,
+                        None if self.step_margin is None else self.step_margin[design : design + 1])  # fmt: skip
+
+    @property
+    def singular(self) -> np.ndarray:
+        """Designs that assemble but whose statics is singular somewhere, shape (n_design,) bool.
+
+        True where some crank angle has cond(Φ_qᵀ) above the settings' ``cond_threshold`` (a lock-up or near
+        lock-up: the pin forces there are not determined by the statics, and grow without bound towards it), or
+        where a reported number is not finite. Their forces, torque and wear are not ordinary numbers.
+        """
+        finite = np.ones(self.n_design, dtype=bool)
+        for name in _FINITE_FIELDS:
+            value = getattr(self, name)
+            finite &= np.all(np.isfinite(value.reshape(self.n_design, -1)), axis=1)
+        return self.assembles & ((self.n_ill > 0) | ~finite)
+
+    @property
+    def crank_torque_max(self) -> np.ndarray:
+        """Peak driving crank torque, max τ over the cycle, shape (n_design,) [N m] (needs traces)."""
+        return np.max(self._trace("crank_torque"), axis=1)
+
+    @property
+    def crank_torque_min(self) -> np.ndarray:
+        """Peak braking crank torque, min τ over the cycle (negative when the leg drives the motor), shape
+        (n_design,) [N m] (needs traces)."""
+        return np.min(self._trace("crank_torque"), axis=1)
 
     def lengths_mm(self, design: int = 0) -> dict:
         """The named link lengths of one design [mm]."""
         return {n: float(m_to_mm(v)) for n, v in zip(self.mechanism.length_names, self.lengths[design], strict=True)}
+
+
+_FINITE_FIELDS = (
+    "duty", "step", "clearance", "flatness", "ripple", "rotation", "mean_force", "peak_force", "wear_mean",
+    "wear_exact", "crank_torque_peak", "crank_torque_integral", "energy_check", "power_residual",
+    "newton_euler_residual",
+)  # fmt: skip
+
+
+def _failure(mech, lengths_row, mode, theta, omega, step_margin=None) -> dict | None:
+    """The failure report of one design: on the grid, else between the grid angles, else None."""
+    if step_margin is None:
+        kin = kinematics.solve(mech, lengths_row[None], mode, theta, omega)
+    else:
+        kin = kinematics.Kinematics(theta, omega, None, None, None, step_margin)
+    report = kinematics.failure_report(mech, kin, 0)
+    if report is None:
+        report = kinematics.failure_between_report(mech, lengths_row, mode, theta, omega)
+    return report
 
 
 TRACES = ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque", "energy_torque", "cond", "ill")
@@ -289,8 +331,7 @@ def evaluate(
         results = _dense(mech, lengths, mode, settings, traces)
     if strict and not results["assembles"].all():
         bad = int(np.argmin(results["assembles"]))
-        kin = kinematics.solve(mech, lengths[bad : bad + 1], mode, theta, settings.omega)
-        report = kinematics.failure_report(mech, kin, 0)
+        report = _failure(mech, lengths[bad], mode, theta, settings.omega)
         raise AssemblyError(_failure_message(mech, mode, report), failure=report)
     return Evaluation(mechanism=mech, assembly=mode, settings=settings, lengths=lengths, theta=theta, **results)
 
@@ -338,7 +379,10 @@ def _dense(mech, lengths, mode, settings, traces) -> dict:
     """The reference path: numpy kinematics and one dense solve per angle; NaN (or False) where not assembled."""
     theta = kinematics.crank_angles(settings.angles)
     kin = kinematics.solve(mech, lengths, mode, theta, settings.omega)
-    ok = kin.assembles & np.all(np.isfinite(kin.pos), axis=(1, 2, 3))
+    ok = kin.assembles & np.all(np.isfinite(kin.pos) & np.isfinite(kin.vel) & np.isfinite(kin.acc), axis=(1, 2, 3))
+    between, refined, _, _ = kinematics.between_grid_failure(mech, lengths, mode, theta, settings.omega,
+                                                             kin.step_margin)  # fmt: skip
+    ok &= ~between
     sub = kinematics.Kinematics(kin.theta, kin.omega, kin.pos[ok], kin.vel[ok], kin.acc[ok], kin.step_margin[ok])
     values = _physics_assembled(mech, sub, settings) if ok.any() else None
     n_design, n_theta, n_pin = ok.size, theta.size, len(mech.pins)
@@ -348,7 +392,7 @@ def _dense(mech, lengths, mode, settings, traces) -> dict:
         "net_turns": (n_pin,), "mean_force": (n_pin,), "peak_force": (n_pin,), "wear_mean": (n_pin,),
         "wear_exact": (n_pin,),
     }  # fmt: skip
-    out = {"assembles": ok, "margin": kin.margin}
+    out = {"assembles": ok, "margin": np.where(between, refined, kin.margin)}
     names = [n for n in _DENSE_FIELDS if traces or n not in TRACES]
     for name in names:
         shape = (n_design,) + shapes.get(name, ())
@@ -372,7 +416,8 @@ _DENSE_FIELDS = (
 
 
 def _fast(mech, lengths, mode, settings, traces) -> dict:
-    """The fast path (:mod:`linkwear.fast`); designs with an ill-conditioned angle are redone densely."""
+    """The fast path (:mod:`linkwear.fast`); designs with an ill-conditioned angle, or near a lock-up where the
+    fast path's pivot test is not conclusive (:data:`linkwear.fast.COND_MARGIN`), are redone densely."""
     from . import fast  # imported here: loading numba costs about a second
 
     if traces and not fast.traces_available(mech, mode):
@@ -393,7 +438,7 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
         out.update({k: trace[k] for k in ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque",
                                           "energy_torque", "ill")})  # fmt: skip
         out["cond"] = np.full(trace["crank_torque"].shape, np.nan)
-    redo = np.flatnonzero(ok & (out["n_ill"] > 0))
+    redo = np.flatnonzero(summary["dense"])  # an ill angle, or a pivot test that is not conclusive
     if redo.size:
         dense = _dense(mech, lengths[redo], mode, settings, traces)
         for name, value in dense.items():

@@ -281,7 +281,8 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
 
     Returns
     -------
-    summary : dict of ndarray, per design (see :data:`SUMMARY_SCALARS`, :data:`SUMMARY_PER_PIN`, ``ok``)
+    summary : dict of ndarray, per design (see :data:`SUMMARY_SCALARS`, :data:`SUMMARY_PER_PIN`, ``ok``, and
+        ``dense``: the designs to evaluate on the dense path instead, see :data:`COND_MARGIN`)
     trace : dict of ndarray or None: ``pos``, ``vel`` (n_design, n_theta, n_point, 2), ``step_margin``,
         ``stance``, ``pin_force``, ``crank_torque``, ``energy_torque``, ``ill``
     """
@@ -306,7 +307,7 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
     }
     s = settings
     consts = np.array([s.omega, s.load, s.gravity, s.line_density, s.wear_coefficient, s.pin_radius,
-                       mech.stance_fraction, s.cond_threshold])  # fmt: skip
+                       mech.stance_fraction, s.cond_threshold / COND_BAND])  # fmt: skip
     i, f = plan.ints, plan.floats
     args = (
         theta, consts, _lanes_last(ground), radius, _lanes_last(steps),
@@ -327,7 +328,63 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
     summary = {name: scal[:, n] for n, name in enumerate(SUMMARY_SCALARS)}
     summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})
     summary["ok"] = ok
+    _assembly_edges(mech, lengths, assembly, settings, summary, tr if traces else None)
+    with np.errstate(invalid="ignore"):
+        near_lockup = summary["margin"] < COND_MARGIN / s.cond_threshold
+    summary["dense"] = ok & ((summary["n_ill"] > 0) | near_lockup)
     return summary, (tr if traces else None)
+
+
+def _assembly_edges(mech, lengths, assembly, settings, summary, trace):
+    """The rules of :mod:`linkwear.kinematics` at the edge of assembly, applied to the kernel's results in place.
+
+    A design assembles only with a margin of at least :data:`~linkwear.kinematics.MARGIN_TOL` (the kernel tests
+    >= 0) and only if it also assembles between the grid angles (:func:`~linkwear.kinematics.refine_margin`,
+    from the traced step margins, or from the numpy kinematics of the designs whose margin is small). A design
+    that fails either has NaN results, as any design that does not assemble, and its refined margin.
+    """
+    from . import kinematics
+
+    ok, margin = summary["ok"], summary["margin"]
+    with np.errstate(invalid="ignore"):
+        ok &= margin >= kinematics.MARGIN_TOL
+        near = np.flatnonzero(ok & (margin < kinematics.REFINE_BELOW))
+    if near.size:
+        theta = kinematics.crank_angles(settings.angles)
+        if trace is not None:
+            step_margin = trace["step_margin"][near]
+        else:
+            step_margin = kinematics.solve(mech, lengths[near], assembly, theta, settings.omega).step_margin
+        fails, refined, _, _ = kinematics.between_grid_failure(mech, lengths[near], assembly, theta,
+                                                               settings.omega, step_margin)  # fmt: skip
+        ok[near[fails]] = False
+        margin[near[fails]] = refined[fails]
+    for name, value in summary.items():
+        if name not in ("ok", "margin"):
+            value[~ok] = np.nan
+    if trace is not None:
+        for name in ("stance", "pin_force", "crank_torque", "energy_torque", "ill"):
+            trace[name][~ok] = False if trace[name].dtype == bool else np.nan
+
+
+COND_BAND = 1e3
+"""How far the fast path's pivot test stays from the dense path's cond(Φ_qᵀ) test (see :data:`COND_MARGIN`).
+
+The fast path does not compute cond; it tests each angle's remaining pivots against max(1, reach) /
+(cond_threshold / COND_BAND). Away from a lock-up, cond(Φ_qᵀ) is at most about 100 times the pivot test's
+estimate max(1, reach) / smallest pivot (measured over the built-ins and random designs)."""
+
+COND_MARGIN = 1e4
+"""Near a lock-up a circle step's margin m tends to 0 and cond(Φ_qᵀ) grows like 1/m, faster than the pivot
+test's estimate (like 1/√m), so the pivot test alone is not conclusive there. cond(Φ_qᵀ) · m stayed below 200
+over the built-ins and designs up to 1e-9 from a lock-up (``tests/test_numerics.py``).
+
+The rule: a design stays on the fast path only when every angle passes the pivot test at cond_threshold /
+:data:`COND_BAND` and its assembly margin is at least COND_MARGIN / cond_threshold; both leave cond(Φ_qᵀ) at
+least 10 times below the threshold. Every other design (an ill angle, or one these tests cannot decide) is
+handed to the dense path (``summary["dense"]``), which computes cond and classifies the angles itself, so both
+paths classify the same angles as ill for any threshold. At the default threshold 1e8 that is a margin below
+1e-4; the built-ins' defaults stay on the fast path."""
 
 
 GENERATED = os.environ.get("LINKWEAR_GENERATED", "1") != "0"

@@ -14,6 +14,20 @@ import numpy as np
 
 from .mechanism import Mechanism
 
+MARGIN_TOL = 1e-9
+"""A circle step whose margin is below this [-] counts as failing. At margin 0 the two circles touch, the
+intersection height is 0 and the velocity solve divides by zero; at margin δ the height carries a relative
+rounding error of about 1e-16/δ, so below 1e-9 the velocities and accelerations (which grow like δ^-1/2 and
+δ^-3/2) are no longer numbers to report."""
+
+REFINE_BELOW = 0.02
+"""Designs whose sampled margin is below this [-] are checked between the grid angles (:func:`refine_margin`):
+every sampled local minimum of a step's margin below it is followed to the continuous minimum. The dip of a
+smooth margin between two samples is at most |m''| Δθ²/8, so this catches every dip for |m''| < 8 *
+REFINE_BELOW / Δθ² (about 160 per rad² at 361 angles; the sharpest dip of a built-in is far below that)."""
+
+_ZOOM_POINTS, _ZOOM_XTOL = 17, 1e-10  # points per zoom level; stop when they are this close [rad]
+
 
 def crank_angles(n: int) -> np.ndarray:
     """The periodic crank-angle grid θ_i = 2πi/n, i = 0..n-1 (no duplicated end point), shape (n,) [rad]."""
@@ -44,13 +58,15 @@ class Kinematics:
 
     @property
     def fails(self) -> np.ndarray:
-        """Where each step fails, shape (n_design, n_theta, n_step) bool (NaN margins are not failures)."""
-        return self.step_margin < 0.0
+        """Where each step fails (margin below :data:`MARGIN_TOL`), shape (n_design, n_theta, n_step) bool (NaN
+        margins are not failures)."""
+        return self.step_margin < MARGIN_TOL
 
     @property
     def assembles(self) -> np.ndarray:
-        """True for designs that assemble at every crank angle, shape (n_design,)."""
-        return np.all(self.step_margin >= 0.0, axis=(1, 2))
+        """True for designs that assemble at every sampled crank angle with a margin of at least
+        :data:`MARGIN_TOL`, shape (n_design,). (Between the samples: :func:`refine_margin`.)"""
+        return np.all(self.step_margin >= MARGIN_TOL, axis=(1, 2))
 
     @property
     def margin(self) -> np.ndarray:
@@ -78,7 +94,7 @@ def solve(mechanism: Mechanism, lengths: np.ndarray, assembly: str, theta: np.nd
     Kinematics
     """
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
-    n_design, n_theta = lengths.shape[0], theta.shape[0]
+    n_design, n_theta = lengths.shape[0], theta.shape[-1]
     named = {name: lengths[:, n] for n, name in enumerate(mechanism.length_names)}
     index = {name: n for n, name in enumerate(mechanism.points)}
     shape = (n_design, n_theta, len(index), 2)
@@ -104,7 +120,9 @@ def _crank(mechanism, named, theta, omega, pos, vel, acc, index):
     crank = mechanism.crank
     radius = np.broadcast_to(crank.length(named), pos.shape[:1])[:, None]
     angle = crank.direction * theta + crank.phase
-    c, s = np.cos(angle)[None, :], np.sin(angle)[None, :]
+    c, s = np.cos(angle), np.sin(angle)
+    if angle.ndim == 1:  # one grid for every design; a (n_design, n_theta) grid is per design
+        c, s = c[None, :], s[None, :]
     centre, tip = index[crank.center], index[crank.tip]
     rate = crank.direction * omega
     pos[:, :, tip, 0] = pos[:, :, centre, 0] + radius * c
@@ -175,6 +193,104 @@ def periodic_derivatives(values: np.ndarray, theta_step: float, omega: float, ax
     dt = theta_step / omega
     ahead, behind = np.roll(values, -1, axis=axis), np.roll(values, 1, axis=axis)
     return (ahead - behind) / (2.0 * dt), (ahead - 2.0 * values + behind) / (dt * dt)
+
+
+def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: float, step_margin):
+    """The assembly margin between the grid angles, where the sampled margin is small.
+
+    For each design that assembles on the grid with a margin below :data:`REFINE_BELOW`, every sampled local
+    minimum of a step's margin below :data:`REFINE_BELOW` is followed into the two grid intervals around it by
+    repeated zooming (:data:`_ZOOM_POINTS` points per level) until the points are 1e-10 rad apart. A design
+    whose continuous minimum there falls below :data:`MARGIN_TOL` cannot turn through a whole revolution.
+
+    Parameters
+    ----------
+    lengths : ndarray, shape (n_design, n_length) [m]
+    theta : ndarray, shape (n_theta,) [rad], the grid the margins were sampled on
+    step_margin : ndarray, shape (n_design, n_theta, n_step) [-], as :attr:`Kinematics.step_margin`
+
+    Returns
+    -------
+    margin : ndarray, shape (n_design,) [-], the refined minimum (NaN where not refined)
+    step : ndarray, shape (n_design,) int, the step that attains it (-1 where not refined)
+    angle : ndarray, shape (n_design,) [rad], where (NaN where not refined)
+    """
+    n_design = step_margin.shape[0]
+    margin, step, angle = np.full(n_design, np.nan), np.full(n_design, -1), np.full(n_design, np.nan)
+    circle = np.array([s.kind == "circle" for s in mechanism.steps])
+    with np.errstate(invalid="ignore"):
+        on_grid = np.all(step_margin >= MARGIN_TOL, axis=(1, 2)) & (np.min(step_margin, axis=(1, 2)) < REFINE_BELOW)
+    cand_design, cand_theta = [], []
+    for d in np.flatnonzero(on_grid):
+        m = step_margin[d][:, circle]
+        low = (m <= np.roll(m, 1, axis=0)) & (m <= np.roll(m, -1, axis=0)) & (m < REFINE_BELOW)
+        for i in np.unique(np.nonzero(low)[0]):
+            cand_design.append(d)
+            cand_theta.append(theta[i])
+    if not cand_design:
+        return margin, step, angle
+    rows = np.array(cand_design)
+    centre = np.array(cand_theta)
+    half = np.full(centre.size, 2.0 * np.pi / theta.size)  # the bracket [θ_i - Δθ, θ_i + Δθ]
+    offsets = np.linspace(-1.0, 1.0, _ZOOM_POINTS)
+    best = np.full(centre.size, np.inf)
+    best_step = np.full(centre.size, -1)
+    while True:
+        grid = centre[:, None] + half[:, None] * offsets[None, :]
+        kin = solve(mechanism, lengths[rows], assembly, grid, omega)
+        values = np.where(np.isnan(kin.step_margin), np.inf, kin.step_margin)  # NaN: an earlier step failed
+        worst = values.min(axis=2)
+        at = np.argmin(worst, axis=1)
+        k = np.arange(centre.size)
+        better = worst[k, at] < best
+        best = np.where(better, worst[k, at], best)
+        best_step = np.where(better, np.argmin(values[k, at], axis=1), best_step)
+        centre = grid[k, at]
+        half = half * 2.0 / (_ZOOM_POINTS - 1)
+        if half[0] < _ZOOM_XTOL:
+            break
+    for c, d in enumerate(rows):
+        if np.isnan(margin[d]) or best[c] < margin[d]:
+            margin[d], step[d], angle[d] = best[c], best_step[c], np.mod(centre[c], 2.0 * np.pi)
+    return margin, step, angle
+
+
+def between_grid_failure(mechanism: Mechanism, lengths, assembly: str, theta, omega: float, step_margin):
+    """Designs that assemble on the grid but not between its angles (see :func:`refine_margin`).
+
+    Returns
+    -------
+    fails : ndarray, shape (n_design,) bool
+    margin : ndarray, shape (n_design,) [-], the refined margin where ``fails`` (else NaN)
+    step, angle : as :func:`refine_margin`, where ``fails``
+    """
+    margin, step, angle = refine_margin(mechanism, lengths, assembly, theta, omega, step_margin)
+    with np.errstate(invalid="ignore"):
+        fails = margin < MARGIN_TOL
+    return fails, np.where(fails, margin, np.nan), np.where(fails, step, -1), np.where(fails, angle, np.nan)
+
+
+def failure_between_report(mechanism: Mechanism, lengths_row, assembly: str, theta, omega: float) -> dict | None:
+    """The failure report of one design that fails between the grid angles (None if it does not).
+
+    The same keys as :func:`failure_report`; ``angles_deg`` is the one angle of the step's smallest margin, and
+    ``between_grid`` is True.
+    """
+    lengths_row = np.asarray(lengths_row, dtype=float)[None]
+    kin = solve(mechanism, lengths_row, assembly, theta, omega)
+    fails, margin, step, angle = between_grid_failure(mechanism, lengths_row, assembly, theta, omega, kin.step_margin)
+    if not fails[0]:
+        return None
+    spec = mechanism.steps[int(step[0])]
+    degrees = float(np.degrees(angle[0]))
+    return {
+        "step": spec.point,
+        "step_index": int(step[0]),
+        "from": list(spec.parents),
+        "angles_deg": [[degrees, degrees]],
+        "margin": float(margin[0]),
+        "between_grid": True,
+    }
 
 
 def failure_report(mechanism: Mechanism, kin: Kinematics, design: int = 0) -> dict | None:

@@ -21,6 +21,7 @@ def text_table(headers: list, rows: list, *, align: str | None = None) -> str:
 
 def evaluation_text(record: dict) -> str:
     """The readable report of ``linkwear evaluate`` from an :func:`evaluation_record`."""
+    record = _nan_for_null(record)
     head = f"{record['mechanism']} ({record['assembly']} mode), {record['angles']} crank angles"
     lengths = "  ".join(f"{k}={v:g}" for k, v in record["lengths_mm"].items())
     out = [head, f"lengths [mm]: {lengths}", ""]
@@ -29,9 +30,12 @@ def evaluation_text(record: dict) -> str:
         ranges = ", ".join(f"{a:.1f}-{b:.1f}" for a, b in f["angles_deg"])
         out.append(
             f"DOES NOT ASSEMBLE: step {f['step']} (circle from {f['from'][0]} and {f['from'][1]}) fails at crank "
-            f"angles {ranges} deg; assembly margin {f['margin']:.4f}."
+            f"angles {ranges} deg{' (between grid angles)' if f.get('between_grid') else ''}; assembly margin "
+            f"{f['margin']:.4g}."
         )
         return "\n".join(out)
+    if record.get("singular"):
+        out += [f"SINGULAR: {record['singular_reason']}.", ""]
     g = record["gait"]
     out += [
         "Gait",
@@ -62,8 +66,9 @@ def evaluation_text(record: dict) -> str:
             align="lrlrrrr",
         ),
         "",
-        f"crank torque peak {record['crank_torque_peak_Nm']:.4f} N m; crank bearing share of wear "
-        f"{100 * record['crank_wear_share']:.1f} %",
+        f"crank torque peak |tau| {_f(record['crank_torque_peak_Nm'], '.4f')} N m (driving max "
+        f"{_f(record.get('crank_torque_max_Nm'), '.4f')}, braking min {_f(record.get('crank_torque_min_Nm'), '.4f')}"
+        f" N m); crank bearing share of wear {100 * record['crank_wear_share']:.1f} %",
         "",
         "Checks",
         text_table(
@@ -73,12 +78,42 @@ def evaluation_text(record: dict) -> str:
                 ["power balance residual (finite differences)", f"{record['power_balance_residual']:.2e}"],
                 ["crank torque cycle integral [N m rad]", f"{record['crank_torque_cycle_integral_Nm_rad']:.2e}"],
                 ["Newton-Euler residual, worst body", f"{record['newton_euler_residual']:.2e}"],
-                ["max cond(Phi_q^T)", f"{record['cond_max']:.3e}"],
+                ["max cond(Phi_q^T)", _f(record["cond_max"], ".3e", record.get("null_reasons", {}).get("cond_max"))],
                 ["angles solved by least squares", str(record["ill_conditioned_angles"])],
             ],
         ),
     ]
     return "\n".join(out)
+
+
+def _nan_for_null(record: dict) -> dict:
+    """A copy of a record with NaN back in place of the nulls that ``null_reasons`` lists (for formatting)."""
+    import copy
+    import re
+
+    reasons = record.get("null_reasons", {})
+    if not reasons:
+        return record
+    record = copy.deepcopy(record)
+    for path in reasons:
+        if path == "cond_max":
+            continue  # printed with its reason
+        *parts, last = re.findall(r"[^.\[\]]+", path)
+        node = record
+        for part in parts:
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        if isinstance(node, list):
+            node[int(last)] = float("nan")
+        else:
+            node[last] = float("nan")
+    return record
+
+
+def _f(value, spec: str, reason: str | None = None) -> str:
+    """``value`` formatted, or the reason it is missing (a record's null)."""
+    if value is None:
+        return reason or "n/a"
+    return format(value, spec)
 
 
 # ------------------------------------------------------------------------------------- the paper's tables
