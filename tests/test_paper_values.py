@@ -57,10 +57,51 @@ def test_crank_share_and_regimes(paper_eval):
     assert np.allclose(paper_eval.rotation[0, :2], 2 * np.pi, rtol=1e-3)
 
 
-def test_paper_optimised_lengths_within_three_percent(optimised_eval, reference):
+def half_unit(value) -> float:
+    """Half a unit in the last printed digit of a value read from the reference file (its rounding)."""
+    text = repr(float(value))
+    decimals = len(text.split(".")[1]) if "." in text and "e" not in text else 0
+    return 0.5 * 10.0**-decimals
+
+
+LENGTH_ROUNDING = 0.05  # [mm]: the paper prints the optimised lengths to 0.1 mm
+
+
+def test_paper_optimised_wear_within_what_the_printed_lengths_support(optimised_eval, reference, jansen):
+    """The published total wear of the optimised design, to the tolerance its 0.1 mm lengths support.
+
+    Each printed length may be off by up to half its last digit (0.05 mm); the tolerance is the sum over the
+    links of the largest change of the wear when that link moves by ±0.05 mm (about 1.0 %, worst case)."""
+    from linkwear import evaluate
+
     opt = reference["paper_optimised"]
     assert optimised_eval.assembles[0]
-    assert rel(optimised_eval.wear_total_mean[0] * 1e15, opt["wear_total_mean_1e15_m3"]) < 0.03
+    names = list(opt["lengths_mm"])
+    designs = []
+    for name in names:
+        for sign in (1, -1):
+            mm = dict(opt["lengths_mm"])
+            mm[name] += sign * LENGTH_ROUNDING
+            designs.append(jansen.lengths(mm))
+    moved = evaluate(jansen, np.array(designs), assembly="paper", settings=optimised_eval.settings, traces=False)
+    assert moved.assembles.all()
+    base = optimised_eval.wear_total_mean[0]
+    band = np.abs(moved.wear_total_mean.reshape(len(names), 2) - base).max(axis=1).sum()
+    assert 0.005 < band / base < 0.02  # the rounding of the lengths matters at the 1 % level
+    printed = opt["wear_total_mean_1e15_m3"] * 1e-15
+    assert abs(base - printed) <= band + half_unit(opt["wear_total_mean_1e15_m3"]) * 1e-15
+    # the spec re-derives 15.98 from these printed lengths on the same grid, so it holds to its printed digits
+    assert abs(base * 1e15 - opt["wear_total_mean_1e15_m3"]) <= half_unit(opt["wear_total_mean_1e15_m3"])
+
+
+@pytest.mark.parametrize("key,field,scale", [
+    ("duty", "duty", 1.0), ("step_mm", "step", 1e3), ("clearance_mm", "clearance", 1e3),
+    ("flatness", "flatness", 1.0), ("ripple", "ripple", 1.0),
+])  # fmt: skip
+def test_paper_optimised_gait_to_the_printed_digits(optimised_eval, reference, key, field, scale):
+    # the reference values are derived from the printed lengths on the same grid: they hold to their last digit
+    expected = reference["paper_optimised"][key]
+    assert abs(getattr(optimised_eval, field)[0] * scale - expected) <= half_unit(expected) * (1 + 1e-9)
 
 
 def test_strandbeest_mode_foot_and_gait(beest_eval, reference):

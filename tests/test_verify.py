@@ -67,6 +67,56 @@ def test_builtin_agrees_with_exudyn(name, mode, load):
     assert_agrees(result)
 
 
+def test_default_mode_wear_forces_and_torque_against_exudyn():
+    """Strandbeest mode (the default): linkwear's wear, pin forces and crank torque against Exudyn's.
+
+    Exudyn's forces and torque agree with linkwear's to ~5e-7 of their peaks at every angle at the default time
+    step (docs/verify.md), so the tolerance here is 1e-6 of the peak. The wear is rebuilt from Exudyn's forces
+    (the same Archard forms and linkwear's relative rotations, which the foot-path check ties to Exudyn's motion);
+    a mean can be off by at most the per-angle bound, so the relative tolerance of each pin's wear is 1e-6 times
+    its peak over its mean force."""
+    from linkwear import wear
+
+    tol = 1e-6
+    ev = evaluate("jansen", settings=Settings(method="dense"))
+    assert ev.assembly == "strandbeest"  # the default mode
+    result = verify("jansen", settings=Settings(method="dense"))
+    assert result.foot_max_diff <= FOOT_TOL
+    force = np.linalg.norm(result.pin_force_exudyn, axis=-1)  # (n_theta, n_pin)
+    peak = ev.peak_force[0]
+    assert np.all(np.abs(force.max(axis=0) - peak) <= tol * peak)
+    assert np.all(np.abs(force.mean(axis=0) - ev.mean_force[0]) <= tol * peak)
+    assert np.all(np.linalg.norm(result.pin_force_exudyn - ev.pin_force[0], axis=-1).max(axis=0) <= tol * peak)
+    s = ev.settings
+    wear_mean = wear.wear_mean_force(force.mean(axis=0)[None], ev.rotation, s.wear_coefficient, s.pin_radius)[0]
+    bound = tol * peak / ev.mean_force[0]
+    assert np.all(np.abs(wear_mean / ev.wear_mean[0] - 1) <= bound)
+    assert abs(wear_mean.sum() / ev.wear_total_mean[0] - 1) <= bound.max()
+    steps = wear.rotation_steps(evaluate_relative_angles(ev))
+    wear_exact = wear.wear_exact(force[None], steps, s.wear_coefficient, s.pin_radius)[0]
+    assert np.all(np.abs(wear_exact / ev.wear_exact[0] - 1) <= bound)
+    tau, peak_tau = result.torque_exudyn, ev.crank_torque_peak[0]
+    assert abs(np.abs(tau).max() - peak_tau) <= tol * peak_tau
+    assert abs(tau.max() - ev.crank_torque_max[0]) <= tol * peak_tau  # peak driving torque
+    assert abs(tau.min() - ev.crank_torque_min[0]) <= tol * peak_tau  # peak braking torque
+    assert ev.crank_torque_min[0] < 0 < ev.crank_torque_max[0]
+    assert np.abs(tau - ev.crank_torque[0]).max() <= tol * peak_tau
+
+
+def evaluate_relative_angles(ev):
+    """φ_A - φ_B of every pin's two bodies, from the evaluation's point positions, shape (1, n_theta, n_pin)."""
+    mech = ev.mechanism
+    pos = ev.pos[0]
+    phi = {}
+    for body in mech.bodies:
+        p, q = (mech.point_index(n) for n in body.bars[0])
+        d = pos[:, q] - pos[:, p]
+        phi[body.name] = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    zero = np.zeros(pos.shape[0])
+    rel = [phi.get(pin.bodies[0], zero) - phi.get(pin.bodies[1], zero) for pin in mech.pins]
+    return np.stack(rel, axis=-1)[None]
+
+
 def test_dense_reference_method_agrees_too():
     """The check compares whichever solver Settings.method picks; the dense reference agrees as well."""
     result = verify("jansen", assembly="paper", settings=Settings(angles=120, method="dense"))
