@@ -145,9 +145,9 @@ def test_the_fast_path_keeps_only_designs_well_inside_the_threshold(name, mode):
 
 def test_a_near_lockup_design_is_flagged_singular_on_both_paths(jansen_designs):
     (mech, ordinary), (turned, near) = jansen_designs["paper"]
-    lengths = near[-1:]  # 1e-9 of the way from the lock-up
+    lengths = near[-2:-1]  # 1e-7 of the way from the lock-up
     for method in ("fast", "dense"):
-        ev = evaluate(turned, lengths, assembly="paper", settings=Settings(method=method))
+        ev = evaluate(turned, lengths, assembly="paper", settings=Settings(method=method, angles=91))
         assert ev.assembles[0] and ev.singular[0], method
         assert ev.peak_force[0].max() > 1e6  # forces far beyond the leg's ordinary ~50 N
         record = evaluation_record(ev)

@@ -354,7 +354,7 @@ def _assembly_edges(mech, lengths, assembly, settings, summary, trace):
         if trace is not None:
             step_margin = trace["step_margin"][near]
         else:
-            step_margin = kinematics.solve(mech, lengths[near], assembly, theta, settings.omega).step_margin
+            step_margin = _grid_margins(mech, lengths[near], assembly, theta)
         fails, refined, _, _ = kinematics.between_grid_failure(mech, lengths[near], assembly, theta,
                                                                settings.omega, step_margin)  # fmt: skip
         ok[near[fails]] = False
@@ -365,6 +365,25 @@ def _assembly_edges(mech, lengths, assembly, settings, summary, trace):
     if trace is not None:
         for name in ("stance", "pin_force", "crank_torque", "energy_torque", "ill"):
             trace[name][~ok] = False if trace[name].dtype == bool else np.nan
+
+
+def _grid_margins(mech, lengths, assembly, theta):
+    """The smallest step margin at each grid angle, shape (n_design, n_theta) [-], from the compiled positions
+    kernel (one call per angle: it keeps only the minimum over the angles it is given)."""
+    from . import fast_batch
+
+    plan = make_plan(mech, assembly)
+    ground, radius, steps = design_parameters(mech, lengths)
+    ground, steps = _lanes_last(ground), _lanes_last(steps)
+    n_design = lengths.shape[0]
+    i, f = plan.ints, plan.floats
+    out = np.empty((n_design, theta.size))
+    ok, margin = np.zeros(n_design, dtype=np.bool_), np.empty(n_design)
+    for t in range(theta.size):
+        fast_batch.margin_kernel(theta[t : t + 1], ground, radius, steps, i["ground"], i["crank"], f["crank"],
+                                 i["step_kind"], i["step_p"], f["step_sign"], ok, margin, 0, n_design)  # fmt: skip
+        out[:, t] = margin
+    return out
 
 
 COND_BAND = 1e3

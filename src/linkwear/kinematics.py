@@ -21,10 +21,7 @@ rounding error of about 1e-16/δ, so below 1e-9 the velocities and accelerations
 δ^-3/2) are no longer numbers to report."""
 
 REFINE_BELOW = 0.02
-"""Designs whose sampled margin is below this [-] are checked between the grid angles (:func:`refine_margin`):
-every sampled local minimum of a step's margin below it is followed to the continuous minimum. The dip of a
-smooth margin between two samples is at most |m''| Δθ²/8, so this catches every dip for |m''| < 8 *
-REFINE_BELOW / Δθ² (about 160 per rad² at 361 angles; the sharpest dip of a built-in is far below that)."""
+"""Designs whose sampled margin is below this [-] are checked between the grid angles (:func:`refine_margin`)."""
 
 _ZOOM_POINTS, _ZOOM_XTOL = 17, 1e-10  # points per zoom level; stop when they are this close [rad]
 
@@ -196,18 +193,22 @@ def periodic_derivatives(values: np.ndarray, theta_step: float, omega: float, ax
 
 
 def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: float, step_margin):
-    """The assembly margin between the grid angles, where the sampled margin is small.
+    """The assembly margin between the grid angles, where the sampled margin is small and curved.
 
-    For each design that assembles on the grid with a margin below :data:`REFINE_BELOW`, every sampled local
-    minimum of a step's margin below :data:`REFINE_BELOW` is followed into the two grid intervals around it by
-    repeated zooming (:data:`_ZOOM_POINTS` points per level) until the points are 1e-10 rad apart. A design
-    whose continuous minimum there falls below :data:`MARGIN_TOL` cannot turn through a whole revolution.
+    The margin m(θ) here is the smallest circle-step margin at θ. For each design that assembles on the grid
+    with a margin below :data:`REFINE_BELOW`, each sampled local minimum m_i < :data:`REFINE_BELOW` whose
+    second difference d_i = m_(i+1) - 2 m_i + m_(i-1) exceeds m_i is followed into the two grid intervals around
+    it. It zooms in repeatedly (:data:`_ZOOM_POINTS` points per level) until the points are 1e-10 rad apart.
+    The parabola through the three samples dips at most d_i / 8 below m_i, so this refines every minimum that a
+    smooth margin could take below zero between the samples, with a factor of 8 to spare. A design whose
+    continuous minimum falls below :data:`MARGIN_TOL` cannot turn through a whole revolution.
 
     Parameters
     ----------
     lengths : ndarray, shape (n_design, n_length) [m]
     theta : ndarray, shape (n_theta,) [rad], the grid the margins were sampled on
-    step_margin : ndarray, shape (n_design, n_theta, n_step) [-], as :attr:`Kinematics.step_margin`
+    step_margin : ndarray, shape (n_design, n_theta, n_step) [-], as :attr:`Kinematics.step_margin`, or the
+        smallest circle-step margin per angle, shape (n_design, n_theta)
 
     Returns
     -------
@@ -217,38 +218,44 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
     """
     n_design = step_margin.shape[0]
     margin, step, angle = np.full(n_design, np.nan), np.full(n_design, -1), np.full(n_design, np.nan)
-    circle = np.array([s.kind == "circle" for s in mechanism.steps])
+    if step_margin.ndim == 3:
+        circle = np.array([s.kind == "circle" for s in mechanism.steps])
+        if not circle.any():
+            return margin, step, angle
+        step_margin = step_margin[:, :, circle].min(axis=2)  # NaN (an earlier step failed) stays NaN
     with np.errstate(invalid="ignore"):
-        on_grid = np.all(step_margin >= MARGIN_TOL, axis=(1, 2)) & (np.min(step_margin, axis=(1, 2)) < REFINE_BELOW)
-    cand_design, cand_theta = [], []
-    for d in np.flatnonzero(on_grid):
-        m = step_margin[d][:, circle]
-        low = (m <= np.roll(m, 1, axis=0)) & (m <= np.roll(m, -1, axis=0)) & (m < REFINE_BELOW)
-        for i in np.unique(np.nonzero(low)[0]):
-            cand_design.append(d)
-            cand_theta.append(theta[i])
-    if not cand_design:
+        on_grid = np.all(step_margin >= MARGIN_TOL, axis=1) & (np.min(step_margin, axis=1) < REFINE_BELOW)
+    designs = np.flatnonzero(on_grid)
+    m = step_margin[designs]
+    ahead, behind = np.roll(m, -1, axis=1), np.roll(m, 1, axis=1)
+    low = (m <= ahead) & (m <= behind) & (m < REFINE_BELOW) & (m < ahead - 2.0 * m + behind)
+    which, at = np.nonzero(low)
+    if which.size == 0:
         return margin, step, angle
-    rows = np.array(cand_design)
-    centre = np.array(cand_theta)
+    rows = designs[which]
+    centre = np.asarray(theta, dtype=float)[at]
     half = np.full(centre.size, 2.0 * np.pi / theta.size)  # the bracket [θ_i - Δθ, θ_i + Δθ]
     offsets = np.linspace(-1.0, 1.0, _ZOOM_POINTS)
     best = np.full(centre.size, np.inf)
     best_step = np.full(centre.size, -1)
-    while True:
-        grid = centre[:, None] + half[:, None] * offsets[None, :]
-        kin = solve(mechanism, lengths[rows], assembly, grid, omega)
+    active = np.arange(centre.size)
+    while active.size:
+        grid = centre[active, None] + half[active, None] * offsets[None, :]
+        kin = solve(mechanism, lengths[rows[active]], assembly, grid, omega)
         values = np.where(np.isnan(kin.step_margin), np.inf, kin.step_margin)  # NaN: an earlier step failed
         worst = values.min(axis=2)
         at = np.argmin(worst, axis=1)
-        k = np.arange(centre.size)
-        better = worst[k, at] < best
-        best = np.where(better, worst[k, at], best)
-        best_step = np.where(better, np.argmin(values[k, at], axis=1), best_step)
-        centre = grid[k, at]
-        half = half * 2.0 / (_ZOOM_POINTS - 1)
-        if half[0] < _ZOOM_XTOL:
-            break
+        k = np.arange(active.size)
+        low = worst[k, at]
+        better = low < best[active]
+        best[active] = np.where(better, low, best[active])
+        best_step[active] = np.where(better, np.argmin(values[k, at], axis=1), best_step[active])
+        centre[active] = grid[k, at]
+        half[active] *= 2.0 / (_ZOOM_POINTS - 1)
+        # the same test as on the grid: keep zooming only where the minimum could still reach MARGIN_TOL
+        curve = worst[k, np.minimum(at + 1, _ZOOM_POINTS - 1)] - 2.0 * low + worst[k, np.maximum(at - 1, 0)]
+        going = (best[active] >= MARGIN_TOL) & (low - MARGIN_TOL < curve) & (half[active] >= _ZOOM_XTOL)
+        active = active[going]
     for c, d in enumerate(rows):
         if np.isnan(margin[d]) or best[c] < margin[d]:
             margin[d], step[d], angle[d] = best[c], best_step[c], np.mod(centre[c], 2.0 * np.pi)
