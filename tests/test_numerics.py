@@ -70,12 +70,16 @@ FRACTIONS = [0.9, 0.99, 0.999, 1 - 1e-5, 1 - 1e-7, 1 - 1e-9]
 
 @pytest.fixture(scope="module")
 def jansen_designs():
-    """Jansen in both modes: the default and the issue's c design, and designs ever closer to a lock-up."""
+    """Jansen in both modes: the default, the issue's c design, 30 random designs (10 % spread), and designs
+    ever closer to a lock-up."""
     mech = load_mechanism("jansen")
     out = {}
     for mode, link in (("paper", "c"), ("strandbeest", "j")):
         turned, near = _edge_designs(mech, mode, 91, link, FRACTIONS)
-        out[mode] = [(mech, np.vstack([mech.default_lengths()[None], _with(mech, c=C_LOCKUP)[None]])), (turned, near)]
+        rng = np.random.default_rng(7)
+        spread = mech.default_lengths() * (1 + 0.1 * rng.standard_normal((30, mech.n_lengths)))
+        fixed = np.vstack([mech.default_lengths()[None], _with(mech, c=C_LOCKUP)[None], spread])
+        out[mode] = [(mech, fixed), (turned, near)]
     return out
 
 

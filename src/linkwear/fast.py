@@ -450,6 +450,9 @@ def traces_available(mech: Mechanism, assembly: str) -> bool:
 def assembly_margin(mech: Mechanism, lengths: np.ndarray, assembly: str, angles: int):
     """Which designs assemble at every crank angle, and their margin, from positions alone (fast).
 
+    The same rules as :func:`linkwear.evaluate.evaluate`: a margin of at least
+    :data:`~linkwear.kinematics.MARGIN_TOL`, and assembly between the grid angles.
+
     Returns
     -------
     assembles : ndarray, shape (n_design,) bool
@@ -466,6 +469,16 @@ def assembly_margin(mech: Mechanism, lengths: np.ndarray, assembly: str, angles:
     args = (theta, _lanes_last(ground), radius, _lanes_last(steps), i["ground"], i["crank"], f["crank"],
             i["step_kind"], i["step_p"], f["step_sign"], ok, margin)  # fmt: skip
     _run_threads(fast_batch.margin_kernel, args, n_design)
+    from . import kinematics
+
+    with np.errstate(invalid="ignore"):
+        ok &= margin >= kinematics.MARGIN_TOL  # the rules of evaluate: a margin tolerance ...
+        near = np.flatnonzero(ok & (margin < kinematics.REFINE_BELOW))
+    if near.size:  # ... and assembly between the grid angles
+        fails, refined, _, _ = kinematics.between_grid_failure(mech, lengths[near], assembly, theta, 1.0,
+                                                               _grid_margins(mech, lengths[near], assembly, theta))
+        ok[near[fails]] = False
+        margin[near[fails]] = refined[fails]
     return ok, margin
 
 

@@ -78,7 +78,8 @@ def evaluation_text(record: dict) -> str:
                 ["power balance residual (finite differences)", f"{record['power_balance_residual']:.2e}"],
                 ["crank torque cycle integral [N m rad]", f"{record['crank_torque_cycle_integral_Nm_rad']:.2e}"],
                 ["Newton-Euler residual, worst body", f"{record['newton_euler_residual']:.2e}"],
-                ["max cond(Phi_q^T)", _f(record["cond_max"], ".3e", record.get("null_reasons", {}).get("cond_max"))],
+                ["max cond(Phi_q^T)", _f(record["cond_max"], ".3e", "not computed (fast path)"
+                                         if "fast path" in record.get("null_reasons", {}).get("cond_max", "") else None)],
                 ["angles solved by least squares", str(record["ill_conditioned_angles"])],
             ],
         ),
