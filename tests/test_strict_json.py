@@ -9,8 +9,11 @@ import json
 import subprocess
 import sys
 
+from pathlib import Path
+
 import pytest
 
+import linkwear
 from linkwear.cli import build_parser
 
 M_TANGENT = "m=16.192340418362022"  # Jansen paper mode: a margin of exactly 0 (does not assemble)
@@ -69,6 +72,10 @@ def _walk(value, path=""):
 def test_every_json_command_has_a_case():
     found = set(_json_commands(build_parser()))
     assert found, "no --json command found"
+    # every --json option in the source belongs to a command the parser walk found
+    source = Path(linkwear.__file__).parent
+    declared = sum(p.read_text(encoding="utf-8").count('add_argument("--json"') for p in source.rglob("*.py"))
+    assert declared == len(found), (declared, sorted(found))
     assert found <= set(CASES), f"--json commands without a strict-JSON case: {sorted(found - set(CASES))}"
 
 

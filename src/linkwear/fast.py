@@ -12,11 +12,14 @@ LINKWEAR_GENERATED=0), summaries come from the generic, table-driven :mod:`linkw
 traces from the dense path. All kernels run on threads over slices of the batch.
 
 The block-triangular solve is exact (it is Gaussian elimination in a different order), so the fast path agrees
-with the reference to rounding; `tests/test_fast.py` asserts agreement to 1e-9 relative. Two outputs differ by
-design: cond(Φ_qᵀ) is not computed (NaN; the dense path computes it), and an angle counts as ill-conditioned when
-a remaining pivot (or 2 x 2 determinant, relative to its entries) falls below max(1, reach) / cond_threshold,
-reach being the largest lever arm. A design with any such angle is re-evaluated by the dense path, which solves
-those angles by least squares, so the reported numbers keep the reference's meaning.
+with the reference to rounding; `tests/test_fast.py` asserts agreement to 1e-9 relative. cond(Φ_qᵀ) is not
+computed (NaN; the dense path computes it). Instead the kernel tests each angle's remaining pivots (or 2 x 2
+determinants, relative to their entries) against max(1, reach) / (cond_threshold / :data:`COND_BAND`), reach
+being the largest lever arm. A design stays on the fast path only if every angle passes and its assembly margin
+is at least :data:`COND_MARGIN` / cond_threshold. Every other design is re-evaluated by the dense path, which
+computes cond, flags the angles above the threshold and solves them by least squares. So both paths classify
+the same angles as ill (`tests/test_numerics.py`). The kernel's assembly test (margin >= 0) is then tightened
+to evaluate's rules: the margin tolerance, and the check between grid angles (:func:`_assembly_edges`).
 
 Without numba the evaluator falls back to the dense path with a one-line notice.
 """
