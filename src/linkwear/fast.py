@@ -382,10 +382,14 @@ def _grid_margins(mech, lengths, assembly, theta):
     i, f = plan.ints, plan.floats
     out = np.empty((n_design, theta.size))
     ok, margin = np.zeros(n_design, dtype=np.bool_), np.empty(n_design)
-    for t in range(theta.size):
-        fast_batch.margin_kernel(theta[t : t + 1], ground, radius, steps, i["ground"], i["crank"], f["crank"],
-                                 i["step_kind"], i["step_p"], f["step_sign"], ok, margin, 0, n_design)  # fmt: skip
-        out[:, t] = margin
+
+    def designs(start, stop):  # the kernel releases the GIL, so slices run on threads side by side
+        for t in range(theta.size):
+            fast_batch.margin_kernel(theta[t : t + 1], ground, radius, steps, i["ground"], i["crank"], f["crank"],
+                                     i["step_kind"], i["step_p"], f["step_sign"], ok, margin, start, stop)  # fmt: skip
+            out[start:stop, t] = margin[start:stop]
+
+    _run_threads(designs, (), n_design)
     return out
 
 
