@@ -114,8 +114,10 @@ class Evaluation:
     settings : Settings
     lengths : (n_design, n_length) [m]
     theta : (n_theta,) [rad]
-    assembles : (n_design,) bool
-    margin : (n_design,) [-], the worst circle-step margin over the cycle (negative: does not assemble)
+    assembles : (n_design,) bool, every circle-step margin at least :data:`linkwear.kinematics.MARGIN_TOL` at every
+        grid angle and between them (:func:`linkwear.kinematics.refine_margin`); see also :attr:`singular`
+    margin : (n_design,) [-], the worst circle-step margin over the cycle (negative: does not assemble; for a
+        design that fails only between grid angles, the refined minimum)
     duty : (n_design,) [-]
     step : (n_design,) [m]
     clearance : (n_design,) [m]

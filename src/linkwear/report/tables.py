@@ -78,8 +78,7 @@ def evaluation_text(record: dict) -> str:
                 ["power balance residual (finite differences)", f"{record['power_balance_residual']:.2e}"],
                 ["crank torque cycle integral [N m rad]", f"{record['crank_torque_cycle_integral_Nm_rad']:.2e}"],
                 ["Newton-Euler residual, worst body", f"{record['newton_euler_residual']:.2e}"],
-                ["max cond(Phi_q^T)", _f(record["cond_max"], ".3e", "not computed (fast path)"
-                                         if "fast path" in record.get("null_reasons", {}).get("cond_max", "") else None)],
+                ["max cond(Phi_q^T)", _f(record["cond_max"], ".3e", _missing(record, "cond_max"))],
                 ["angles solved by least squares", str(record["ill_conditioned_angles"])],
             ],
         ),
@@ -108,6 +107,12 @@ def _nan_for_null(record: dict) -> dict:
         else:
             node[last] = float("nan")
     return record
+
+
+def _missing(record: dict, key: str) -> str | None:
+    """A short text for a null of the record (the full reason is in its ``null_reasons``)."""
+    reason = record.get("null_reasons", {}).get(key, "")
+    return "not computed (fast path)" if "fast path" in reason else None
 
 
 def _f(value, spec: str, reason: str | None = None) -> str:
