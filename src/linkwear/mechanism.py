@@ -12,6 +12,7 @@ from __future__ import annotations
 import ast
 import functools
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -25,6 +26,27 @@ from .units import mm_to_m
 GROUND = "ground"
 STEP_KINDS = ("circle", "attach")
 _BUILTIN_PACKAGE = "linkwear.mechanisms"
+
+# ------------------------------------------------------------------------------------------------ bounds
+# A description is untrusted input: every size below is bounded, so that a hostile or careless file gives a
+# one-line error instead of a RecursionError, a MemoryError or a long wait. docs/mechanism-format.md lists them.
+SAFE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
+"""The mechanism's ``name`` and its assembly modes' names: they become parts of file names (``draw``,
+``verify``, ``optimize``), so they hold no path separators, dots or spaces."""
+MAX_LABEL = 64
+"""Characters of a point, body or pin name at most (printable characters only)."""
+MAX_FILE_BYTES = 1_000_000
+"""Size of a description file at most [bytes]."""
+MAX_ITEMS = 1000
+"""Entries at most in each of lengths_mm, ground, steps, bodies, pins, assembly, and bars per body."""
+MAX_EXPR_CHARS = 256
+"""Characters of one expression at most."""
+MAX_EXPR_DEPTH = 32
+"""Nesting of operators in one expression at most (``-(a + (b - 2*c))`` has depth 4; ``a + b + c`` 2)."""
+MAX_NUMBER = 1e6
+"""Largest magnitude of a number in an expression, and largest link length [mm] (1 km)."""
+MAX_PHASE_DEG = 360.0
+"""Largest magnitude of the crank's ``phase_deg``."""
 
 
 # --------------------------------------------------------------------------------------------- expressions
@@ -74,45 +96,114 @@ def _unitless(node, value):
 
 
 def _has_name(node):
+    # set on every node by parse_expr (one bottom-up pass); a tree built elsewhere is walked
+    cached = getattr(node, "_lw_has_name", None)
+    if cached is not None:
+        return cached
     return any(isinstance(n, ast.Name) for n in ast.walk(node))
 
 
 def parse_expr(value, *, where: str, known: set) -> Expr:
-    """Parse a number or expression string, checking that it only names known lengths."""
+    """Parse a number or expression string, checking that it only names known lengths.
+
+    Bounded and linear in the expression's size: at most :data:`MAX_EXPR_CHARS` characters, operators nested
+    at most :data:`MAX_EXPR_DEPTH` deep, numbers at most :data:`MAX_NUMBER` in magnitude, no division by zero.
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise InvalidInputError(f"{where} must be a number [mm] or an expression string; got {value!r}.")
-    text = repr(float(value)) if not isinstance(value, str) else value
+        raise InvalidInputError(f"{where} must be a number [mm] or an expression string; got {_short(value)}.")
+    if isinstance(value, str):
+        text = value
+    else:
+        _check_number(value, where)
+        text = repr(float(value))
+    if len(text) > MAX_EXPR_CHARS:
+        raise InvalidInputError(
+            f"{where} is an expression of {len(text)} characters; at most {MAX_EXPR_CHARS} are allowed."
+        )
     try:
         tree = ast.parse(text, mode="eval")
-    except SyntaxError:
-        raise InvalidInputError(f"{where} is not a valid expression; got {text!r}.") from None
+    except (SyntaxError, ValueError, MemoryError, RecursionError):
+        raise InvalidInputError(f"{where} is not a valid expression; got {_short(text)}.") from None
     names = set()
-    for node in ast.walk(tree):
+    for node, depth in _walk_with_depth(tree):
+        if depth > MAX_EXPR_DEPTH:
+            raise InvalidInputError(
+                f"{where} nests operators {depth} deep or more; at most {MAX_EXPR_DEPTH} are allowed; "
+                f"got {_short(text)}."
+            )
         if isinstance(node, ast.Name):
             names.add(node.id)
         elif isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
-                raise InvalidInputError(f"{where} may only hold numbers and length names; got {text!r}.")
-        elif isinstance(node, ast.BinOp):
-            if type(node.op) not in _BINOPS:
-                raise InvalidInputError(f"{where} may only use + - * / and parentheses; got {text!r}.")
-            if isinstance(node.op, (ast.Mult, ast.Div)) and _has_name(node.left) and _has_name(node.right):
-                raise InvalidInputError(
-                    f"{where} multiplies or divides two lengths, which is not a length; got {text!r}."
-                )
-            if isinstance(node.op, ast.Div) and _has_name(node.right):
-                raise InvalidInputError(f"{where} divides by a length, which is not a length; got {text!r}.")
-        elif isinstance(node, ast.UnaryOp):
-            if not isinstance(node.op, (ast.USub, ast.UAdd)):
-                raise InvalidInputError(f"{where} may only use + - * / and parentheses; got {text!r}.")
+                raise InvalidInputError(f"{where} may only hold numbers and length names; got {_short(text)}.")
+            _check_number(node.value, where)
+        elif isinstance(node, (ast.BinOp, ast.UnaryOp)):
+            ops = _BINOPS if isinstance(node, ast.BinOp) else (ast.USub, ast.UAdd)
+            if type(node.op) not in ops:
+                raise InvalidInputError(f"{where} may only use + - * / and parentheses; got {_short(text)}.")
         elif not isinstance(node, (ast.Expression, ast.Load, ast.operator, ast.unaryop)):
-            raise InvalidInputError(f"{where} may only use + - * / and parentheses; got {text!r}.")
+            raise InvalidInputError(f"{where} may only use + - * / and parentheses; got {_short(text)}.")
+    _mark_names(tree)
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.BinOp) or not isinstance(node.op, (ast.Mult, ast.Div)):
+            continue
+        if _has_name(node.left) and _has_name(node.right):
+            raise InvalidInputError(
+                f"{where} multiplies or divides two lengths, which is not a length; got {_short(text)}."
+            )
+        if isinstance(node.op, ast.Div) and _has_name(node.right):
+            raise InvalidInputError(f"{where} divides by a length, which is not a length; got {_short(text)}.")
+        if isinstance(node.op, ast.Div):
+            with np.errstate(all="ignore"):
+                divisor = _eval_node(node.right, {})
+            if not (math.isfinite(divisor) and divisor != 0):
+                raise InvalidInputError(f"{where} divides by zero; got {_short(text)}.")
     unknown = sorted(names - known)
     if unknown:
         raise InvalidInputError(
             f"{where} uses unknown length {unknown[0]!r}; known lengths are {', '.join(sorted(known))}."
         )
     return Expr(text=text, tree=tree, names=frozenset(names))
+
+
+def _check_number(value, where):
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number) or abs(number) > MAX_NUMBER:
+        raise InvalidInputError(
+            f"{where} holds the number {_short(value)}; numbers must be finite and at most {MAX_NUMBER:g} in "
+            "magnitude."
+        )
+
+
+def _walk_with_depth(tree):
+    """Every node of ``tree`` with its operator depth, iteratively (no recursion on hostile input)."""
+    stack = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        yield node, depth
+        inner = depth + isinstance(node, (ast.BinOp, ast.UnaryOp))
+        stack.extend((child, inner) for child in ast.iter_child_nodes(node))
+
+
+def _mark_names(tree):
+    """Record on every node whether its subtree names a length: one bottom-up pass, linear in the size."""
+    order = list(ast.walk(tree))
+    for node in reversed(order):  # children come after their parents in ast.walk's breadth-first order
+        node._lw_has_name = isinstance(node, ast.Name) or any(
+            getattr(child, "_lw_has_name", False) for child in ast.iter_child_nodes(node)
+        )
+
+
+def _short(value, at_most: int = 60) -> str:
+    """``repr(value)`` cut to ``at_most`` characters, for messages about hostile input."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long to print
+        text = f"<a number of about {value.bit_length() * 0.30103:.0f} digits>"
+    return text if len(text) <= at_most else text[: at_most - 3] + "..."
 
 
 # ------------------------------------------------------------------------------------------ the data model
@@ -239,7 +330,7 @@ class Mechanism:
         for name, value in (overrides_mm or {}).items():
             if name not in values:
                 raise InvalidInputError(
-                    f"Unknown link {name!r} for mechanism {self.name!r}; its links are "
+                    f"Unknown link {_short(name)} for mechanism {self.name!r}; its links are "
                     f"{', '.join(self.length_names)}."
                 )
             values[name] = check_length(value, where=f"length of link {name!r}")
@@ -250,20 +341,23 @@ class Mechanism:
         name = self.default_assembly if name is None else name
         if name not in self.assemblies:
             raise InvalidInputError(
-                f"Unknown assembly mode {name!r} for mechanism {self.name!r}; its modes are "
+                f"Unknown assembly mode {_short(name)} for mechanism {self.name!r}; its modes are "
                 f"{', '.join(self.assemblies)}."
             )
         return self.assemblies[name]
 
 
 def check_length(value, *, where: str) -> float:
-    """Return ``value`` as a float if it is a finite positive number, else raise InvalidInputError."""
+    """``value`` as a float if it is a finite positive number of mm, at most :data:`MAX_NUMBER`; else
+    InvalidInputError."""
     try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"The {where} must be a finite positive number [mm]; got {value!r}.") from None
+        number = float(value) if not isinstance(value, bool) else math.nan
+    except (TypeError, ValueError, OverflowError):
+        number = math.nan
     if not math.isfinite(number) or number <= 0:
-        raise InvalidInputError(f"The {where} must be a finite positive number [mm]; got {value!r}.")
+        raise InvalidInputError(f"The {where} must be a finite positive number [mm]; got {_short(value)}.")
+    if number > MAX_NUMBER:
+        raise InvalidInputError(f"The {where} must be at most {MAX_NUMBER:g} mm (1 km); got {_short(value)}.")
     return number
 
 
@@ -306,22 +400,35 @@ def load_mechanism(name_or_path) -> Mechanism:
         exists = False
     if not exists:
         raise InvalidInputError(
-            f"Unknown mechanism {text!r}: not a built-in ({', '.join(builtin_names())}) and not an existing "
+            f"Unknown mechanism {_short(text)}: not a built-in ({', '.join(builtin_names())}) and not an existing "
             "description file."
         )
     try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise InvalidInputError(
+                f"Mechanism file {text!r} has {size} bytes; a description may have at most {MAX_FILE_BYTES}."
+            )
         content = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidInputError(f"Mechanism file {text!r} cannot be read: {exc}.") from None
+        raise InvalidInputError(f"Mechanism file {text!r} cannot be read: {' '.join(str(exc).split())}.") from None
     return parse_mechanism(content, path=text)
 
 
 def parse_mechanism(text: str, *, path: str = "<string>") -> Mechanism:
     """Parse and validate a TOML description; every error names the file and the field."""
+    if len(text) > MAX_FILE_BYTES:
+        raise InvalidInputError(
+            f"Mechanism file {path!r} has {len(text)} characters; a description may have at most {MAX_FILE_BYTES}."
+        )
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInputError(f"Mechanism file {path!r} is not valid TOML: {exc}.") from None
+    except (RecursionError, MemoryError):
+        raise InvalidInputError(f"Mechanism file {path!r} nests arrays or tables too deeply to read.") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise InvalidInputError(f"Mechanism file {path!r} is not valid TOML: {_short(str(exc), 120)}.") from None
     return _Parser(raw, path).mechanism()
 
 
@@ -350,7 +457,27 @@ class _Parser:
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
-            self.fail(where, f"must be a {_kind_name(kind)}; got {value!r}")
+            self.fail(where, f"must be a {_kind_name(kind)}; got {_short(value)}")
+        if isinstance(value, (list, dict)) and len(value) > MAX_ITEMS:
+            self.fail(where, f"has {len(value)} entries; at most {MAX_ITEMS} are allowed")
+        return value
+
+    def label(self, value, where: str, what: str) -> str:
+        """A point, body or pin name: a non-empty string of printable characters, at most MAX_LABEL long."""
+        if not isinstance(value, str) or not value:
+            self.fail(where, f"{what} must be a non-empty string; got {_short(value)}")
+        if len(value) > MAX_LABEL or not value.isprintable():
+            self.fail(where, f"{what} must be at most {MAX_LABEL} printable characters; got {_short(value)}")
+        return value
+
+    def safe_name(self, value, where: str, what: str) -> str:
+        """A name that becomes part of file names: see :data:`SAFE_NAME`."""
+        if not isinstance(value, str) or not SAFE_NAME.fullmatch(value):
+            self.fail(
+                where,
+                f"{what} must start with a letter and hold only letters, digits, '_' and '-' (at most 64 "
+                f"characters), as it becomes part of file names; got {_short(value)}",
+            )
         return value
 
     def mechanism(self) -> Mechanism:
@@ -362,7 +489,7 @@ class _Parser:
         for key in raw:
             if key not in known_top:
                 self.fail(key, f"is not a known field; known fields are {', '.join(sorted(known_top))}")
-        name = self.get(raw, "name", str, "name")
+        name = self.safe_name(self.get(raw, "name", str, "name"), "name", "the mechanism's name")
         lengths = self._lengths()
         self.known = set(lengths)
         ground = self._ground()
@@ -375,10 +502,10 @@ class _Parser:
         assemblies = self._assemblies(steps)
         default = self.get(raw, "default_assembly", str, "default_assembly", next(iter(assemblies)))
         if default not in assemblies:
-            self.fail("default_assembly", f"names unknown mode {default!r}; modes are {', '.join(assemblies)}")
+            self.fail("default_assembly", f"names unknown mode {_short(default)}; modes are {', '.join(assemblies)}")
         stance = self.get(raw, "stance_fraction", float, "stance_fraction", 0.15)
         if not 0.0 < stance < 1.0:
-            self.fail("stance_fraction", f"must lie strictly between 0 and 1; got {stance!r}")
+            self.fail("stance_fraction", f"must lie strictly between 0 and 1; got {_short(stance)}")
         _find_crank_body(bodies, crank, fail=self.fail)
         self._grubler(bodies, pins)
         return Mechanism(
@@ -407,13 +534,14 @@ class _Parser:
         lengths = {}
         for key, value in table.items():
             where = f"lengths_mm.{key}"
-            if not key.isidentifier():
-                self.fail(where, "a link name must be a valid identifier")
+            if not key.isidentifier() or not key.isascii() or len(key) > MAX_LABEL:
+                self.fail(where, f"a link name must be an ASCII identifier of at most {MAX_LABEL} characters")
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                self.fail(where, f"must be a finite positive number [mm]; got {value!r}")
-            if not math.isfinite(value) or value <= 0:
-                self.fail(where, f"must be a finite positive number [mm]; got {value!r}")
-            lengths[key] = float(value)
+                self.fail(where, f"must be a finite positive number [mm]; got {_short(value)}")
+            try:
+                lengths[key] = check_length(value, where="length")
+            except InvalidInputError as exc:
+                self.fail(where, str(exc)[len("The length ") :].rstrip("."))
         return lengths
 
     def expr(self, value, where: str) -> Expr:
@@ -423,10 +551,9 @@ class _Parser:
             raise InvalidInputError(f"Mechanism file {self.path!r}, {exc}") from None
 
     def _new_point(self, name, where, defined):
-        if not isinstance(name, str) or not name:
-            self.fail(where, f"a point name must be a non-empty string; got {name!r}")
+        self.label(name, where, "a point name")
         if name in defined or name == GROUND:
-            self.fail(where, f"point {name!r} is defined twice")
+            self.fail(where, f"point {_short(name)} is defined twice")
 
     def _ground(self) -> dict:
         table = self.get(self.raw, "ground", dict, "ground")
@@ -437,7 +564,7 @@ class _Parser:
             where = f"ground.{key}"
             self._new_point(key, where, ground)
             if not isinstance(coords, list) or len(coords) != 2:
-                self.fail(where, f"must be a pair [x, y] of numbers [mm] or expressions; got {coords!r}")
+                self.fail(where, f"must be a pair [x, y] of numbers [mm] or expressions; got {_short(coords)}")
             ground[key] = (self.expr(coords[0], where + "[0]"), self.expr(coords[1], where + "[1]"))
         return ground
 
@@ -446,15 +573,16 @@ class _Parser:
         self.only(table, ("center", "tip", "length", "direction", "phase_deg"), "crank")
         center = self.get(table, "center", str, "crank.center")
         if center not in ground:
-            self.fail("crank.center", f"must be a ground point ({', '.join(ground)}); got {center!r}")
+            self.fail("crank.center", f"must be a ground point ({', '.join(ground)}); got {_short(center)}")
         tip = self.get(table, "tip", str, "crank.tip")
         self._new_point(tip, "crank.tip", ground)
         direction = self.get(table, "direction", str, "crank.direction", "ccw")
         if direction not in ("ccw", "cw"):
-            self.fail("crank.direction", f"must be 'ccw' or 'cw'; got {direction!r}")
+            self.fail("crank.direction", f"must be 'ccw' or 'cw'; got {_short(direction)}")
         phase = self.get(table, "phase_deg", float, "crank.phase_deg", 0.0)
-        if not math.isfinite(phase):
-            self.fail("crank.phase_deg", f"must be a finite number [deg]; got {phase!r}")
+        if not math.isfinite(phase) or abs(phase) > MAX_PHASE_DEG:
+            bound = f"[-{MAX_PHASE_DEG:g}, {MAX_PHASE_DEG:g}]"
+            self.fail("crank.phase_deg", f"must be a number [deg] in {bound}; got {_short(phase)}")
         return Crank(
             center=center,
             tip=tip,
@@ -474,21 +602,21 @@ class _Parser:
             self._new_point(point, where + ".point", defined)
             kind = self.get(table, "kind", str, where + ".kind", "circle")
             if kind not in STEP_KINDS:
-                self.fail(where + ".kind", f"must be one of {', '.join(STEP_KINDS)}; got {kind!r}")
+                self.fail(where + ".kind", f"must be one of {', '.join(STEP_KINDS)}; got {_short(kind)}")
             parents = self.get(table, "from", list, where + ".from")
-            if len(parents) != 2 or parents[0] == parents[1]:
-                self.fail(where + ".from", f"must name two different points; got {parents!r}")
+            if len(parents) != 2 or not all(isinstance(p, str) for p in parents) or parents[0] == parents[1]:
+                self.fail(where + ".from", f"must name two different points; got {_short(parents)}")
             for parent in parents:
                 if parent not in defined:
                     self.fail(
                         where + ".from",
-                        f"uses point {parent!r} before it is defined (defined so far: {', '.join(defined)})",
+                        f"uses point {_short(parent)} before it is defined (defined so far: {', '.join(defined)})",
                     )
             keys = ("radii",) if kind == "circle" else ("along", "across")
             if kind == "circle":
                 radii = self.get(table, "radii", list, where + ".radii")
                 if len(radii) != 2:
-                    self.fail(where + ".radii", f"must hold two radii; got {radii!r}")
+                    self.fail(where + ".radii", f"must hold two radii; got {_short(radii)}")
                 exprs = tuple(self.expr(r, f"{where}.radii[{i}]") for i, r in enumerate(radii))
             else:
                 exprs = tuple(
@@ -497,7 +625,7 @@ class _Parser:
                 )
             for key in table:
                 if key not in ("point", "kind", "from") + keys:
-                    self.fail(f"{where}.{key}", f"is not a field of a {kind!r} step")
+                    self.fail(f"{where}.{key}", f"is not a field of a {_short(kind)} step")
             steps.append(Step(point=point, kind=kind, parents=tuple(parents), exprs=exprs))
             defined.append(point)
         return steps
@@ -510,18 +638,21 @@ class _Parser:
             if not isinstance(table, dict):
                 self.fail(where, "must be a table")
             self.only(table, ("name", "bars"), where)
-            name = self.get(table, "name", str, where + ".name")
+            name = self.label(self.get(table, "name", str, where + ".name"), where + ".name", "a body name")
             if name in names or name == GROUND:
-                self.fail(where + ".name", f"body name {name!r} is used twice or reserved")
+                self.fail(where + ".name", f"body name {_short(name)} is used twice or reserved")
             bars = table.get("bars")
             if not isinstance(bars, list) or not bars:
-                self.fail(where + ".bars", f"body {name!r} has no bars; give at least one [point, point] bar")
+                self.fail(where + ".bars", f"body {_short(name)} has no bars; give at least one [point, point] bar")
+            if len(bars) > MAX_ITEMS:
+                self.fail(where + ".bars", f"has {len(bars)} bars; at most {MAX_ITEMS} are allowed")
             for m, bar in enumerate(bars):
-                if not isinstance(bar, list) or len(bar) != 2 or bar[0] == bar[1]:
-                    self.fail(f"{where}.bars[{m}]", f"must be a pair of two different points; got {bar!r}")
+                pair = isinstance(bar, list) and len(bar) == 2 and all(isinstance(p, str) for p in bar)
+                if not pair or bar[0] == bar[1]:
+                    self.fail(f"{where}.bars[{m}]", f"must be a pair of two different points; got {_short(bar)}")
                 for point in bar:
                     if point not in defined:
-                        self.fail(f"{where}.bars[{m}]", f"uses undefined point {point!r}")
+                        self.fail(f"{where}.bars[{m}]", f"uses undefined point {_short(point)}")
             body = Body(name=name, bars=tuple(tuple(bar) for bar in bars))
             self._check_connected(body, where)
             bodies.append(body)
@@ -531,18 +662,24 @@ class _Parser:
         return bodies
 
     def _check_connected(self, body: Body, where: str):
-        reached = {body.bars[0][0]}
-        for _ in body.bars:
-            for p, q in body.bars:
-                if p in reached or q in reached:
-                    reached |= {p, q}
+        neighbours = {}
+        for p, q in body.bars:
+            neighbours.setdefault(p, []).append(q)
+            neighbours.setdefault(q, []).append(p)
+        start = body.bars[0][0]
+        reached, todo = {start}, [start]
+        while todo:
+            for other in neighbours[todo.pop()]:
+                if other not in reached:
+                    reached.add(other)
+                    todo.append(other)
         if len(reached) != len(body.points):
-            self.fail(where + ".bars", f"the bars of body {body.name!r} do not form one connected piece")
+            self.fail(where + ".bars", f"the bars of body {_short(body.name)} do not form one connected piece")
 
     def _pins(self, bodies: list, ground: set) -> list:
         raw_pins = self.get(self.raw, "pins", list, "pins")
         by_name = {b.name: b for b in bodies}
-        pins = []
+        pins, names = [], set()
         for n, table in enumerate(raw_pins):
             where = f"pins[{n}]"
             if not isinstance(table, dict):
@@ -550,18 +687,24 @@ class _Parser:
             self.only(table, ("name", "point", "bodies"), where)
             point = self.get(table, "point", str, where + ".point")
             pair = self.get(table, "bodies", list, where + ".bodies")
-            if len(pair) != 2 or pair[0] == pair[1]:
-                self.fail(where + ".bodies", f"must name two different bodies; got {pair!r}")
+            if len(pair) != 2 or not all(isinstance(b, str) for b in pair) or pair[0] == pair[1]:
+                self.fail(where + ".bodies", f"must name two different bodies; got {_short(pair)}")
             for body in pair:
                 if body != GROUND and body not in by_name:
                     self.fail(
                         where + ".bodies",
-                        f"names unknown body {body!r}; bodies are {', '.join(by_name)} and 'ground'",
+                        f"names unknown body {_short(body)}; bodies are {', '.join(by_name)} and 'ground'",
                     )
                 on_body = point in ground if body == GROUND else point in by_name[body].points
                 if not on_body:
-                    self.fail(where + ".point", f"point {point!r} is not a point of body {body!r}")
-            name = self.get(table, "name", str, where + ".name", f"{point} ({pair[0]}-{pair[1]})")
+                    self.fail(where + ".point", f"point {_short(point)} is not a point of body {_short(body)}")
+            name = self.label(
+                self.get(table, "name", str, where + ".name", f"{point} ({pair[0]}-{pair[1]})"), where + ".name",
+                "a pin name",
+            )
+            if name in names:
+                self.fail(where + ".name", f"pin name {_short(name)} is used twice; each pin needs its own name")
+            names.add(name)
             pins.append(Pin(name=name, point=point, bodies=tuple(pair)))
         return pins
 
@@ -572,9 +715,9 @@ class _Parser:
         body = self.get(table, "body", str, "foot.body")
         by_name = {b.name: b for b in bodies}
         if body not in by_name:
-            self.fail("foot.body", f"names unknown body {body!r}; bodies are {', '.join(by_name)}")
+            self.fail("foot.body", f"names unknown body {_short(body)}; bodies are {', '.join(by_name)}")
         if point not in by_name[body].points:
-            self.fail("foot.point", f"point {point!r} is not a point of body {body!r}")
+            self.fail("foot.point", f"point {_short(point)} is not a point of body {_short(body)}")
         return point, body
 
     def _assemblies(self, steps: list) -> dict:
@@ -585,6 +728,7 @@ class _Parser:
         modes = {}
         for name, mode in table.items():
             where = f"assembly.{name}"
+            self.safe_name(name, where, "an assembly mode's name")
             if not isinstance(mode, dict):
                 self.fail(where, "must be a table with 'branches'")
             self.only(mode, ("description", "branches"), where)
@@ -592,11 +736,11 @@ class _Parser:
             for point, sign in branches.items():
                 if point not in circle_points:
                     self.fail(f"{where}.branches.{point}", "is not a circle step's point")
-                if isinstance(sign, bool) or sign not in (1, -1):
-                    self.fail(f"{where}.branches.{point}", f"must be +1 or -1; got {sign!r}")
+                if isinstance(sign, bool) or not isinstance(sign, (int, float)) or sign not in (1, -1):
+                    self.fail(f"{where}.branches.{point}", f"must be +1 or -1; got {_short(sign)}")
             missing = [p for p in circle_points if p not in branches]
             if missing:
-                self.fail(where + ".branches", f"gives no branch sign for circle step {missing[0]!r}")
+                self.fail(where + ".branches", f"gives no branch sign for circle step {_short(missing[0])}")
             description = self.get(mode, "description", str, where + ".description", name)
             modes[name] = Assembly(name=name, description=description, branches=dict(branches))
         return modes
