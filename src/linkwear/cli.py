@@ -22,7 +22,8 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are a single line naming the command."""
 
     def error(self, message):
-        raise InvalidInputError(f"{self.prog}: {message} (see '{self.prog} --help')")
+        # main() prints "linkwear: error: " before the message, so the program name is not repeated here
+        raise InvalidInputError(f"{message} (see '{self.prog} --help')")
 
 
 def build_parser() -> argparse.ArgumentParser:

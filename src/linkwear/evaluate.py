@@ -4,17 +4,25 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import numbers
 import sys
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import dynamics, gait, kinematics, wear
+from . import dynamics, gait, kinematics, limits, wear
 from .errors import AssemblyError, InvalidInputError
-from .mechanism import GROUND, Mechanism, load_mechanism
-from .units import m_to_mm, rad_s_to_rev_s
+from .mechanism import GROUND, MAX_NUMBER, Mechanism, load_mechanism
+from .units import MAX_PLAUSIBLE_M, MIN_PLAUSIBLE_MM, UnitWarning, m_to_mm, mm_to_m, rad_s_to_rev_s
 
 METHODS = ("fast", "dense")
+SPEED_RANGE_REV_S = (1e-3, 1e3)
+"""Crank speeds accepted [rev/s]: slower, 1/omega and omega^2 lose digits; faster is not a walking leg."""
+MAX_LOAD_N = 1e6
+"""Largest stance load accepted [N] (about 100 tonnes)."""
+MAX_LENGTH_M = mm_to_m(MAX_NUMBER)
+"""Largest link length accepted [m] (1 km, as in description files)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -52,6 +60,14 @@ class Settings:
         if self.angles < 8:
             raise InvalidInputError(f"The 'angles' setting must be an integer >= 8; got {self.angles!r}.")
         _positive("omega", self.omega, "[rad/s]")
+        lo, hi = (2.0 * math.pi * v for v in SPEED_RANGE_REV_S)
+        if not lo <= self.omega <= hi:
+            raise InvalidInputError(
+                f"The 'omega' setting must lie in [{lo:.4g}, {hi:.4g}] rad/s (crank speeds of "
+                f"{SPEED_RANGE_REV_S[0]:g} to {SPEED_RANGE_REV_S[1]:g} rev/s); got {self.omega!r}."
+            )
+        if _number("load", self.load, "[N]") > MAX_LOAD_N:
+            raise InvalidInputError(f"The 'load' setting must be at most {MAX_LOAD_N:g} N; got {self.load!r}.")
         _positive("line_density", self.line_density, "[kg/m]")
         _positive("wear_coefficient", self.wear_coefficient, "[m^3/(N m)]")
         _positive("pin_radius", self.pin_radius, "[m]")
@@ -81,8 +97,9 @@ class Settings:
 
 def _number(name, value, unit):
     try:
-        number = float(value)
-    except (TypeError, ValueError):
+        # a real number, not a string (float("6") would pass here and fail much later in the compiled kernel)
+        number = float(value) if isinstance(value, numbers.Real) else math.nan
+    except (TypeError, ValueError, OverflowError):
         number = math.nan
     if isinstance(value, bool) or not math.isfinite(number):
         raise InvalidInputError(f"The '{name}' setting must be a finite number {unit}; got {value!r}.")
@@ -253,6 +270,7 @@ def evaluate(
     mechanism,
     lengths=None,
     *,
+    lengths_mm=None,
     assembly: str | None = None,
     settings: Settings | None = None,
     strict: bool = False,
@@ -263,7 +281,11 @@ def evaluate(
     Parameters
     ----------
     mechanism : Mechanism, or a built-in name or a description file path
-    lengths : ndarray, shape (n_design, n_length) or (n_length,) [m]; default: the mechanism's defaults
+    lengths : ndarray, shape (n_design, n_length) or (n_length,) [m]; default: the mechanism's defaults.
+        Metres: ``linkwear.units.mm(...)`` converts millimetres. A length above
+        :data:`linkwear.units.MAX_PLAUSIBLE_M` (5 m) warns (:class:`linkwear.units.UnitWarning`): likely mm.
+    lengths_mm : the same in millimetres, or a mapping link name -> mm that overrides the defaults; give
+        ``lengths`` or ``lengths_mm``, not both. All below :data:`linkwear.units.MIN_PLAUSIBLE_MM` (1 mm) warns.
     assembly : str, assembly mode; default: the mechanism's default mode
     settings : Settings
     strict : bool
@@ -276,13 +298,31 @@ def evaluate(
     Returns
     -------
     Evaluation
+
+    Raises
+    ------
+    InvalidInputError
+        For lengths that are not finite positive numbers of the right shape, and for a batch whose estimated
+        memory exceeds 80 % of this machine's (:mod:`linkwear.limits`): split it, or pass ``traces=False``.
     """
     mech = load_mechanism(mechanism)
+    if settings is not None and not isinstance(settings, Settings):
+        raise InvalidInputError(
+            f"The 'settings' argument of evaluate must be a Settings; got {type(settings).__name__}."
+        )
     settings = settings or Settings()
     mode = mech.assembly(assembly).name
-    lengths = _check_lengths(mech, mech.default_lengths() if lengths is None else lengths)
+    lengths = resolve_lengths(mech, lengths, lengths_mm, stacklevel=3)
     theta = kinematics.crank_angles(settings.angles)
     method = _resolve_method(settings.method)
+    dense_traces = traces and (method == "dense" or not _traces_on_fast_path(mech, mode))
+    limits.check_memory(
+        limits.evaluation_bytes(mech, lengths.shape[0], settings.angles, dense=method == "dense" or dense_traces,
+                                traces=traces),
+        f"evaluating {lengths.shape[0]} designs at {settings.angles} crank angles"
+        + (" with traces" if traces else "") + f" ({method} method)",
+        "evaluate fewer designs or angles at once" + (", or pass traces=False" if traces else ""),
+    )  # fmt: skip
     if method == "fast":
         results = _fast(mech, lengths, mode, settings, traces)
     else:
@@ -308,22 +348,88 @@ def _resolve_method(method: str) -> str:
     return method
 
 
-def _check_lengths(mech: Mechanism, lengths) -> np.ndarray:
-    arr = np.asarray(lengths, dtype=float)
+def _traces_on_fast_path(mech, mode) -> bool:
+    try:
+        from . import fast
+    except ImportError:  # pragma: no cover - without numba
+        return False
+    return fast.traces_available(mech, mode)
+
+
+def resolve_lengths(mech: Mechanism, lengths=None, lengths_mm=None, *, stacklevel: int = 2) -> np.ndarray:
+    """Link lengths [m], shape (n_design, n_length), from ``lengths`` [m] or ``lengths_mm`` [mm] (see evaluate).
+
+    Warns with :class:`linkwear.units.UnitWarning` when the values look like the other unit.
+    """
+    if lengths is not None and lengths_mm is not None:
+        raise InvalidInputError("Give evaluate 'lengths' [m] or 'lengths_mm' [mm], not both.")
+    if lengths_mm is None:
+        arr = _check_lengths(mech, mech.default_lengths() if lengths is None else lengths, "lengths", "m")
+        if lengths is not None and np.max(arr) > MAX_PLAUSIBLE_M:
+            warnings.warn(
+                f"evaluate got link lengths of up to {np.max(arr):g} m for {mech.name!r}; 'lengths' are metres, "
+                "so these look like millimetres: pass lengths_mm=... or linkwear.units.mm(...).",
+                UnitWarning, stacklevel=stacklevel,
+            )  # fmt: skip
+        return arr
+    if isinstance(lengths_mm, dict):
+        return mech.lengths(lengths_mm)[None, :]
+    arr = _check_lengths(mech, lengths_mm, "lengths_mm", "mm")
+    if np.max(arr) < MIN_PLAUSIBLE_MM:
+        warnings.warn(
+            f"evaluate got link lengths of at most {np.max(arr):g} mm for {mech.name!r}; 'lengths_mm' are "
+            "millimetres, so these look like metres: pass lengths=... instead.",
+            UnitWarning, stacklevel=stacklevel,
+        )  # fmt: skip
+    return mm_to_m(arr)
+
+
+def _check_lengths(mech: Mechanism, lengths, name="lengths", unit="m") -> np.ndarray:
+    shape_hint = (
+        f"The '{name}' argument of evaluate must be numbers [{unit}] of shape (n_design, {mech.n_lengths}) or "
+        f"({mech.n_lengths},) for the links {', '.join(mech.length_names)}"
+    )
+    if isinstance(lengths, (dict, str, bytes)):
+        mapping = " (a mapping of link name to mm goes to lengths_mm=)" if isinstance(lengths, dict) else ""
+        raise InvalidInputError(f"{shape_hint}; got a {type(lengths).__name__}{mapping}.")
+    try:
+        raw = np.asarray(lengths)
+    except (ValueError, TypeError):  # ragged nested lists
+        raw = None
+    if raw is None or raw.dtype.kind not in "iuf":
+        kind = "a ragged or mixed sequence" if raw is None or raw.dtype == object else f"an array of {raw.dtype}"
+        raise InvalidInputError(f"{shape_hint}; got {kind}.")
+    arr = raw.astype(float)
     arr = arr[None, :] if arr.ndim == 1 else arr
-    if arr.ndim != 2 or arr.shape[1] != mech.n_lengths:
-        raise InvalidInputError(
-            f"The 'lengths' argument of evaluate must have shape (n_design, {mech.n_lengths}) for the links "
-            f"{', '.join(mech.length_names)}; got shape {np.shape(lengths)}."
-        )
-    bad = ~(np.isfinite(arr) & (arr > 0))
+    if arr.ndim != 2 or arr.shape[1] != mech.n_lengths or arr.shape[0] == 0:
+        raise InvalidInputError(f"{shape_hint}; got shape {np.shape(lengths)}.")
+    top = MAX_LENGTH_M if unit == "m" else m_to_mm(MAX_LENGTH_M)
+    bad = ~(np.isfinite(arr) & (arr > 0) & (arr <= top))
     if bad.any():
         d, n = np.argwhere(bad)[0]
         raise InvalidInputError(
-            f"The length of link {mech.length_names[n]!r} (design {d}) must be a finite positive number; "
-            f"got {arr[d, n]!r}."
+            f"The length of link {mech.length_names[n]!r} (design {d}) must be a finite positive number of at most "
+            f"{top:g} {unit}; got {arr[d, n]!r}."
         )
+    _check_expressions(mech, arr if unit == "m" else mm_to_m(arr))
     return arr
+
+
+def _check_expressions(mech: Mechanism, lengths: np.ndarray):
+    """Every ground coordinate and crank length the description derives from the lengths must be finite."""
+    named = {name: lengths[:, n] for n, name in enumerate(mech.length_names)}
+    exprs = [(f"ground point {p!r}", e) for p, xy in mech.ground.items() for e in xy]
+    exprs.append(("crank length", mech.crank.length))
+    exprs += [(f"step {s.point!r}", e) for s in mech.steps for e in s.exprs]
+    with np.errstate(all="ignore"):
+        for what, expr in exprs:
+            value = np.broadcast_to(expr(named), lengths.shape[:1])
+            if not np.all(np.isfinite(value)):
+                d = int(np.argmin(np.isfinite(value)))
+                raise InvalidInputError(
+                    f"The {what} of {mech.name!r} (expression {expr.text!r}) is not finite for design {d}; "
+                    "check its lengths."
+                )
 
 
 def _failure_message(mech, mode, report) -> str:

@@ -427,8 +427,9 @@ def parse_mechanism(text: str, *, path: str = "<string>") -> Mechanism:
         raise InvalidInputError(f"Mechanism file {path!r} is not valid TOML: {exc}.") from None
     except (RecursionError, MemoryError):
         raise InvalidInputError(f"Mechanism file {path!r} nests arrays or tables too deeply to read.") from None
-    except ValueError as exc:  # e.g. an integer of more than 4300 digits
-        raise InvalidInputError(f"Mechanism file {path!r} is not valid TOML: {_short(str(exc), 120)}.") from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        reason = "it holds an integer too long to read" if "digits" in str(exc) else _short(str(exc), 120)
+        raise InvalidInputError(f"Mechanism file {path!r} is not valid TOML: {reason}.") from None
     return _Parser(raw, path).mechanism()
 
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import os
+import tempfile
+from pathlib import Path
 
 from ..errors import InvalidInputError
-from ..evaluate import Settings
+from ..evaluate import MAX_LOAD_N, SPEED_RANGE_REV_S, Settings
 from ..execution import DEFAULT_CHUNK, Executor
 from ..units import rev_s_to_rad_s
 
@@ -45,10 +47,24 @@ def add_settings_options(p, *, angles=361):
                    help="stance load at the foot [N] (default: 20)")  # fmt: skip
 
 
+def check_speed_load(speed, load, *, speed_flag="--speed", load_flag="--load"):
+    """The crank speed [rev/s] and stance load [N] as the user gave them, checked against the documented bounds."""
+    lo, hi = SPEED_RANGE_REV_S
+    if not lo <= speed <= hi:  # also rejects NaN
+        raise InvalidInputError(
+            f"The '{speed_flag}' option must be a crank speed in [{lo:g}, {hi:g}] rev/s; got {speed!r}."
+        )
+    if not 0 <= load <= MAX_LOAD_N:
+        raise InvalidInputError(
+            f"The '{load_flag}' option must be a stance load in [0, {MAX_LOAD_N:g}] N; got {load!r}."
+        )
+
+
 def settings_from(args, **overrides) -> Settings:
     """Settings from the common command-line options (converting rev/s to rad/s)."""
-    if not args.speed > 0:
-        raise InvalidInputError(f"The '--speed' option must be a positive number [rev/s]; got {args.speed!r}.")
+    check_speed_load(args.speed, args.load)
+    if args.angles is not None and args.angles < 8:
+        raise InvalidInputError(f"The '--angles' option must be an integer >= 8; got {args.angles!r}.")
     values = {"angles": args.angles, "omega": rev_s_to_rad_s(args.speed), "load": args.load}
     values.update(overrides)
     return Settings(**values)
@@ -80,3 +96,50 @@ def executor_from(args) -> Executor:
     if workers and workers > 1:
         return Executor("process", workers=workers, chunk_size=chunk)
     return Executor("serial", chunk_size=chunk)
+
+
+# ------------------------------------------------------------------------------------------- output paths
+def check_output_file(path, option: str = "--out") -> Path:
+    """Check, before any work, that a file can be written at ``path`` (its folder is created if missing).
+
+    Rejects a folder where the file should be, a file where one of its folders should be, and a place that
+    cannot be written (e.g. ``/proc/x.png``), each with one line naming the option.
+    """
+    out = Path(path)
+    if out.is_dir():
+        raise InvalidInputError(f"The '{option}' option must name a file; {str(out)!r} is a folder.")
+    _check_writable_folder(out.parent, out, option)
+    return out
+
+
+def check_output_dir(path, option: str = "--out") -> Path:
+    """Check, before any work, that ``path`` is a folder, or can be made one, that can be written."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError(f"The '{option}' option must name a folder; {str(out)!r} is a file.")
+    _check_writable_folder(out, out, option)
+    return out
+
+
+def _check_writable_folder(folder: Path, target: Path, option: str):
+    existing = folder if str(folder) else Path(".")
+    while not existing.exists():
+        if existing.is_symlink():  # a dangling link
+            raise InvalidInputError(
+                f"The '{option}' path {str(target)!r} goes through a broken link {str(existing)!r}."
+            )
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InvalidInputError(
+            f"The '{option}' path {str(target)!r} cannot be made: {str(existing)!r} is a file, not a folder."
+        )
+    try:  # the only reliable test (os.access says yes to root, also for /proc)
+        fd, probe = tempfile.mkstemp(dir=existing, prefix=".linkwear-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise InvalidInputError(
+            f"The '{option}' path {str(target)!r} cannot be written: {str(existing)!r} does not accept new files "
+            f"({reason})."
+        ) from None
