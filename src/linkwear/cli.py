@@ -8,9 +8,9 @@ import json
 import sys
 
 from . import __version__, commands
-from .commands.common import add_design_options, add_settings_options, parse_set, settings_from
+from .commands.common import add_design_options, add_settings_options, design_lengths, settings_from
 from .errors import AssemblyError, InvalidInputError, LinkwearError
-from .evaluate import METHODS, evaluate
+from .evaluate import METHODS, check_memory, evaluate
 from .mechanism import builtin_names, load_mechanism
 from .report.records import evaluation_record
 from .report.tables import evaluation_text, text_table
@@ -52,8 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def cmd_evaluate(args) -> int:
     mech = load_mechanism(args.mechanism)
-    lengths = mech.lengths(parse_set(args.set))
-    ev = evaluate(mech, lengths, assembly=args.assembly, settings=settings_from(args, method=args.method))
+    lengths = design_lengths(mech, args)
+    settings = settings_from(args, method=args.method)
+    check_memory(mech, mech.assembly(args.assembly).name, 1, settings.angles, settings.method, True, "lower '--angles'")
+    ev = evaluate(mech, lengths, assembly=args.assembly, settings=settings)
     record = evaluation_record(ev)
     print(json.dumps(record, indent=2) if args.json else evaluation_text(record))
     if not record["assembles"]:

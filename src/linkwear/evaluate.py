@@ -315,14 +315,8 @@ def evaluate(
     lengths = resolve_lengths(mech, lengths, lengths_mm, stacklevel=3)
     theta = kinematics.crank_angles(settings.angles)
     method = _resolve_method(settings.method)
-    dense_traces = traces and (method == "dense" or not _traces_on_fast_path(mech, mode))
-    limits.check_memory(
-        limits.evaluation_bytes(mech, lengths.shape[0], settings.angles, dense=method == "dense" or dense_traces,
-                                traces=traces),
-        f"evaluating {lengths.shape[0]} designs at {settings.angles} crank angles"
-        + (" with traces" if traces else "") + f" ({method} method)",
-        "evaluate fewer designs or angles at once" + (", or pass traces=False" if traces else ""),
-    )  # fmt: skip
+    check_memory(mech, mode, lengths.shape[0], settings.angles, method, traces,
+                 "evaluate fewer designs or angles at once" + (", or pass traces=False" if traces else ""))  # fmt: skip
     if method == "fast":
         results = _fast(mech, lengths, mode, settings, traces)
     else:
@@ -346,6 +340,17 @@ def _resolve_method(method: str) -> str:
             _NOTICE_SHOWN = True
         return "dense"
     return method
+
+
+def check_memory(mech, mode, n_design: int, angles: int, method: str, traces: bool, hint: str):
+    """Refuse (InvalidInputError, with the estimate) an evaluation that cannot fit in this machine's memory."""
+    dense = method == "dense" or (traces and not _traces_on_fast_path(mech, mode))
+    designs = f"{n_design} design{'s' if n_design != 1 else ''}"
+    limits.check_memory(
+        limits.evaluation_bytes(mech, n_design, angles, dense=dense, traces=traces),
+        f"evaluating {designs} at {angles} crank angles" + (" with traces" if traces else "") + f" ({method} method)",
+        hint,
+    )
 
 
 def _traces_on_fast_path(mech, mode) -> bool:

@@ -28,13 +28,25 @@ def parse_set(items) -> dict:
     return lengths
 
 
+DESIGN_HELP = "the design: a summary.json, FILE.csv:ROW (e.g. front.csv:D3), a lengths file and/or NAME=MM lengths"
+
+
 def add_design_options(p, *, mechanism_default="jansen"):
-    """MECHANISM (built-in name or file), --assembly MODE, --set NAME=MM ..."""
+    """MECHANISM (built-in name or file), --assembly MODE, --design SPEC ..., --set NAME=MM ..."""
     p.add_argument("mechanism", nargs="?", default=mechanism_default, help="built-in name or description file")
     p.add_argument("--assembly", metavar="MODE", help="assembly mode (default: the mechanism's default)")
+    p.add_argument("--design", metavar="SPEC", nargs="+", action="extend", default=[], help=DESIGN_HELP)
     p.add_argument(
-        "--set", metavar="NAME=MM", nargs="+", action="extend", default=[], help="override link lengths [mm]"
-    )
+        "--set", metavar="NAME=MM", nargs="+", action="extend", default=[],
+        help="override link lengths [mm] (after --design)",
+    )  # fmt: skip
+
+
+def design_lengths(mech, args):
+    """The lengths [m] of the design that ``--design`` (read first) and ``--set`` (applied last) describe."""
+    from ..studies.designs import resolve_lengths
+
+    return resolve_lengths(mech, getattr(args, "design", None), option="--design", overrides_mm=parse_set(args.set))
 
 
 def add_settings_options(p, *, angles=361):
@@ -99,6 +111,21 @@ def executor_from(args) -> Executor:
 
 
 # ------------------------------------------------------------------------------------------- output paths
+def default_name(name: str) -> Path:
+    """A default output path built from a mechanism's or mode's name: one plain name in the working folder.
+
+    Description files restrict those names (:data:`linkwear.mechanism.SAFE_NAME`); this guards against a
+    Mechanism built in code with a name such as ``../x``.
+    """
+    path = Path(name)
+    if path.name != name or name in (".", "..") or path.is_absolute():
+        raise InvalidInputError(
+            f"The default output name {name!r} is not a plain file name (it comes from the mechanism's or mode's "
+            "name); give '--out'."
+        )
+    return path
+
+
 def check_output_file(path, option: str = "--out") -> Path:
     """Check, before any work, that a file can be written at ``path`` (its folder is created if missing).
 

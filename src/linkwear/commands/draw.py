@@ -12,7 +12,7 @@ from ..evaluate import Settings, evaluate
 from ..mechanism import load_mechanism, parse_mechanism
 from ..studies.io import write_text
 from ..templates import DEFAULT_TEMPLATE, template_names, template_text
-from .common import add_design_options, parse_set
+from .common import add_design_options, check_output_file, default_name, design_lengths
 
 # linkwear.report.drawing (and so matplotlib) is imported inside the commands, not here: every CLI call imports
 # this module to register its subcommands, and `linkwear evaluate` should not pay for matplotlib.
@@ -22,6 +22,13 @@ DRAW_ANGLES = 360
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 MAX_DPI = 600
 MIN_DPI = 20
+FIGSIZE_IN = (8.0, 6.0)
+"""Must equal linkwear.report.drawing.FIGSIZE [inch]."""
+MAX_GIF_MEGAPIXELS = 1000
+"""Pixels of all a GIF's frames together at most, in millions (360 frames at 200 dpi hold 691); each frame is
+held in memory until the GIF is written."""
+NOTICE_GIF_MEGAPIXELS = 100
+"""Above this, draw says on stderr that the GIF takes a while."""
 
 
 def register(subparsers):
@@ -73,6 +80,17 @@ def _check_draw_options(args):
         raise InvalidInputError(f"The '--gif' option of draw must name a .gif file; got {args.gif!r}.")
     if args.gif is not None and args.all_modes:
         raise InvalidInputError("The '--gif' option of draw animates one mode; it cannot be used with --all-modes.")
+    if args.gif is not None and _gif_megapixels(args) > MAX_GIF_MEGAPIXELS:
+        raise InvalidInputError(
+            f"A GIF of {args.frames} frames at {args.dpi} dpi would hold {_gif_megapixels(args):.0f} megapixels; "
+            f"draw makes at most {MAX_GIF_MEGAPIXELS}: lower '--frames' or '--dpi'."
+        )
+    if args.gif is not None:
+        check_output_file(args.gif, "--gif")
+
+
+def _gif_megapixels(args) -> float:
+    return args.frames * FIGSIZE_IN[0] * FIGSIZE_IN[1] * args.dpi**2 / 1e6
 
 
 def cmd_draw(args) -> int:
@@ -81,16 +99,21 @@ def cmd_draw(args) -> int:
 
     _check_draw_options(args)
     mech = load_mechanism(args.mechanism)
-    lengths = mech.lengths(parse_set(args.set))
+    lengths = design_lengths(mech, args)
     if args.all_modes:
         return _draw_all_modes(args, mech, lengths)
-    ev = evaluate(mech, lengths, assembly=args.assembly, settings=Settings(angles=drawing.DRAW_ANGLES))
+    mode = mech.assembly(args.assembly).name
+    out = check_output_file(args.out or default_name(f"{mech.name}-{mode}.png"), "--out")
+    ev = evaluate(mech, lengths, assembly=mode, settings=Settings(angles=drawing.DRAW_ANGLES))
     index = drawing.angle_index(ev, args.angle)
     ax = drawing.draw_linkage(ev, 0, index, labels=not args.no_labels)
-    out = Path(args.out or f"{mech.name}-{ev.assembly}.png")
     drawing.save_figure(ax.figure, out, dpi=args.dpi)
     print(f"wrote {out} ({mech.name}, mode {ev.assembly!r}, crank angle {math.degrees(ev.theta[index]):g} deg)")
     if args.gif:
+        if _gif_megapixels(args) > NOTICE_GIF_MEGAPIXELS:
+            print(f"linkwear draw: rendering {args.frames} frames at {args.dpi} dpi "
+                  f"({_gif_megapixels(args):.0f} megapixels); this takes a while",
+                  file=sys.stderr, flush=True)  # fmt: skip
         drawing.animate_linkage(ev, args.gif, frames=args.frames, fps=args.fps, dpi=args.dpi,
                                 labels=not args.no_labels)  # fmt: skip
         print(f"wrote {args.gif} ({args.frames} frames, one crank revolution)")
@@ -102,8 +125,8 @@ def _draw_all_modes(args, mech, lengths) -> int:
 
     if args.assembly is not None:
         mech.assembly(args.assembly)  # still reject an unknown mode
+    out = check_output_file(args.out or default_name(f"{mech.name}-modes.png"), "--out")
     fig, failures = drawing.draw_modes_side_by_side(mech, lengths, angle_deg=args.angle, labels=not args.no_labels)
-    out = Path(args.out or f"{mech.name}-modes.png")
     drawing.save_figure(fig, out, dpi=args.dpi)
     print(f"wrote {out} ({mech.name}, modes {', '.join(mech.assemblies)})")
     for message in failures.values():
@@ -143,6 +166,7 @@ def cmd_new_mechanism(args) -> int:
     text = new_mechanism_text(args.name, args.template, out.name)
     if out.exists() and not out.is_file():
         raise InvalidInputError(f"The output path {str(out)!r} of new-mechanism exists and is not a file.")
+    check_output_file(out, "--out")
     if out.exists() and not args.force:
         raise InvalidInputError(f"The output file {str(out)!r} of new-mechanism exists; pass --force to overwrite it.")
     parse_mechanism(text, path=str(out))

@@ -12,7 +12,14 @@ from ..mechanism import load_mechanism
 from ..report.tables import text_table
 from ..studies.io import to_json, write_bytes
 from ..verify import MAX_STEPS_PER_CYCLE, STEPS_PER_SAMPLE, import_exudyn, verify
-from .common import add_design_options, add_settings_options, parse_set, settings_from
+from .common import (
+    add_design_options,
+    add_settings_options,
+    check_output_file,
+    default_name,
+    design_lengths,
+    settings_from,
+)
 
 DEFAULT_TOLERANCE = 1e-3
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
@@ -60,10 +67,10 @@ def cmd_verify(args) -> int:
     import_exudyn()  # linkwear.verify imports Exudyn only here, when a check runs
     mech = load_mechanism(args.mechanism)
     mode = mech.assembly(args.assembly).name
-    out = Path(args.out) if args.out else Path(f"verify-{_slug(mech.name)}-{mode}.png")
+    out = check_output_file(args.out or default_name(f"verify-{_slug(mech.name)}-{_slug(mode)}.png"), "--out")
     result = verify(
         mech,
-        mech.lengths(parse_set(args.set)),
+        design_lengths(mech, args),
         assembly=mode,
         settings=settings_from(args),
         steps_per_cycle=args.steps_per_cycle,
