@@ -110,6 +110,21 @@ def executor_from(args) -> Executor:
     return Executor("serial", chunk_size=chunk)
 
 
+# ---------------------------------------------------------------------------------------------- study sizes
+def check_study_size(mech, *, kept: int, at_once: int, angles: int, what: str, hint: str):
+    """Refuse, before any allocation, a study whose designs cannot fit in this machine's memory.
+
+    ``kept``: designs the study holds at once (samples, builds, population and offspring); ``at_once``: designs
+    one evaluation call works on (a chunk); ``angles``: crank angles per design.
+    """
+    from .. import limits
+
+    nbytes = kept * limits.per_design_bytes(mech) + limits.evaluation_bytes(
+        mech, at_once, angles, dense=False, traces=False
+    )
+    limits.check_memory(nbytes, what, hint)
+
+
 # ------------------------------------------------------------------------------------------- output paths
 def default_name(name: str) -> Path:
     """A default output path built from a mechanism's or mode's name: one plain name in the working folder.

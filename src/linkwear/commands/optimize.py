@@ -13,6 +13,9 @@ from .common import (
     add_design_options,
     add_executor_options,
     add_settings_options,
+    check_output_dir,
+    check_study_size,
+    default_name,
     executor_from,
     parse_set,
     settings_from,
@@ -111,7 +114,10 @@ def cmd_optimize(args) -> int:
     mode = mech.assembly(args.assembly).name
     config = config_from(args)
     baseline = parse_set(args.set)
-    out = Path(args.out or f"optimize-{mech.name}-{mode}")
+    out = check_output_dir(args.out or default_name(f"optimize-{mech.name}-{mode}"), "--out")
+    check_study_size(mech, kept=config.samples + 4 * config.pop * config.seeds, at_once=min(config.pop, 512),
+                     angles=config.settings.angles, what=f"optimize with --pop {config.pop} and --samples "
+                     f"{config.samples}", hint="lower '--pop' or '--samples'")  # fmt: skip
     if args.chunk_size is None:
         workers = args.workers or 1
         args.chunk_size = max(1, -(-config.pop // workers))  # one chunk per worker and generation

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import InvalidInputError
 from ..studies import paper
-from .common import add_executor_options, executor_from
+from .common import add_executor_options, check_output_dir, executor_from
 
 DEFAULT_OUT = "linkwear-reproduce"
 
@@ -33,6 +33,7 @@ def _check(args):
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InvalidInputError(f"The '--out' option of reproduce must name a folder; {args.out!r} is a file.")
+    check_output_dir(out, "--out")
     if args.chunk_size < 1:
         raise InvalidInputError(f"The '--chunk-size' option must be an integer >= 1; got {args.chunk_size!r}.")
 

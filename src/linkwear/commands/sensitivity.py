@@ -18,9 +18,19 @@ from ..studies import tolerance as tol
 from ..studies.designs import check_variables, resolve_lengths
 from ..studies.io import write_csv, write_json
 from ..units import m_to_mm, rad_s_to_rev_s, rev_s_to_rad_s
-from .common import add_executor_options, add_settings_options, executor_from, settings_from
+from .common import (
+    add_executor_options,
+    add_settings_options,
+    check_output_dir,
+    check_speed_load,
+    check_study_size,
+    executor_from,
+    settings_from,
+)
 
 FULL_ANGLES, QUICK_ANGLES = 361, 91
+MAX_GRID_VALUES = 100
+"""Speeds and loads of the envelope at most (each grid point is one evaluation of the design and the baseline)."""
 QUICK = {"speeds": np.linspace(0.5, 4.0, 4), "loads": np.linspace(5.0, 100.0, 4), "n": 64, "builds": 200}
 
 
@@ -113,7 +123,7 @@ class _Study:
         if isinstance(args.seed, bool) or args.seed < 0:
             raise InvalidInputError(f"The '--seed' option must be an integer >= 0; got {args.seed!r}.")
         self.executor = executor_from(args)
-        self.out = Path(args.out)
+        self.out = check_output_dir(Path(args.out), "--out")
 
     def mm(self, lengths) -> dict:
         return {n: float(m_to_mm(v)) for n, v in zip(self.mech.length_names, lengths, strict=True)}
@@ -135,14 +145,19 @@ class _Study:
 def _grid(items, default, name, unit, quick_default, quick, *, positive):
     if items is None:
         return np.asarray(quick_default if quick else default, dtype=float)
+    asked = len(items)
     try:
         if len(items) == 1 and ":" in items[0]:
             lo, hi, n = items[0].split(":")
-            values = np.linspace(float(lo), float(hi), int(n))
+            asked = int(n)
+            # more than MAX_GRID_VALUES is refused below, before anything that size is made
+            values = np.linspace(float(lo), float(hi), min(asked, MAX_GRID_VALUES + 1))
         else:
             values = np.array([float(v) for v in items])
     except ValueError:
         values = np.array([np.nan])
+    if asked > MAX_GRID_VALUES:
+        raise InvalidInputError(f"The '--{name}' option takes at most {MAX_GRID_VALUES} values; got {asked}.")
     ok = values.size >= 1 and np.all(np.isfinite(values)) and np.all(values > 0 if positive else values >= 0)
     if not ok:
         bound = "> 0" if positive else ">= 0"
@@ -158,6 +173,10 @@ def cmd_envelope(args) -> int:
     speeds = _grid(args.speeds, sens.DEFAULT_SPEEDS_REV_S, "speeds", "[rev/s]", QUICK["speeds"], args.quick,
                    positive=True)  # fmt: skip
     loads = _grid(args.loads, sens.DEFAULT_LOADS_N, "loads", "[N]", QUICK["loads"], args.quick, positive=False)
+    for speed in speeds:
+        check_speed_load(float(speed), 0.0, speed_flag="--speeds")
+    for load in loads:
+        check_speed_load(1.0, float(load), load_flag="--loads")
     with st.executor as ex:
         res = sens.envelope(st.mech, st.design, st.baseline, speeds=rev_s_to_rad_s(speeds), loads=loads,
                             assembly=st.mode, settings=st.settings, wear=st.wear, executor=ex)  # fmt: skip
@@ -204,6 +223,9 @@ def cmd_elasticity(args) -> int:
 def cmd_sobol(args) -> int:
     st = _Study(args, "sobol", need_design=False)
     n = args.n if args.n is not None else (QUICK["n"] if args.quick else 2048)
+    check_study_size(st.mech, kept=n * (len(st.variables) + 2), at_once=min(n, 512), angles=st.settings.angles,
+                     what=f"sobol with --n {n} ({n * (len(st.variables) + 2)} designs)",
+                     hint="lower '--n'")  # fmt: skip
     st.out.mkdir(parents=True, exist_ok=True)
     checkpoint = st.out / "checkpoint.pkl"
     with st.executor as ex:
@@ -230,6 +252,9 @@ def cmd_sobol(args) -> int:
 def cmd_tolerance(args) -> int:
     st = _Study(args, "tolerance", need_design=True)
     builds = args.builds if args.builds is not None else (QUICK["builds"] if args.quick else tol.DEFAULT_BUILDS)
+    check_study_size(st.mech, kept=builds * len(args.sigmas), at_once=min(builds, 512), angles=st.settings.angles,
+                     what=f"tolerance with --builds {builds} at {len(args.sigmas)} levels",
+                     hint="lower '--builds'")  # fmt: skip
     st.out.mkdir(parents=True, exist_ok=True)
     checkpoint = st.out / "checkpoint.pkl"
     with st.executor as ex:
