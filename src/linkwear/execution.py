@@ -17,6 +17,7 @@ imported only when a Dask executor opens. See docs/scaling.md.
 from __future__ import annotations
 
 import hashlib
+import ipaddress
 import math
 import os
 import pickle
@@ -324,15 +325,32 @@ def scheduler_address(address) -> str:
     where = f"The '--scheduler' address {str(address)!r} (or DASK_SCHEDULER_ADDRESS)"
     if scheme.lower() != "tcp":
         raise InvalidInputError(f"{where} has the scheme {scheme!r}; linkwear connects to tcp://HOST:PORT only.")
-    parts = urllib.parse.urlsplit(f"tcp://{rest}")
     try:
-        port = parts.port
-    except ValueError:
-        port = -1
-    if not parts.hostname or port is None or not 0 < port < 65536 or parts.path or parts.query:
+        parts = urllib.parse.urlsplit(f"tcp://{rest}")
+        hostname, port = parts.hostname, parts.port
+    except ValueError:  # an unclosed '[' of an IPv6 address, or a port that is not a number
+        hostname, port = None, None
+    if not hostname or port is None or not 0 < port < 65536 or parts.path or parts.query or parts.fragment:
         raise InvalidInputError(f"{where} must be tcp://HOST:PORT with a port in 1-65535.")
-    host = f"[{parts.hostname}]" if ":" in parts.hostname else parts.hostname
+    if not _valid_host(hostname):
+        raise InvalidInputError(
+            f"{where} has the host {hostname!r}, which is neither an IP address nor a valid host name."
+        )
+    host = f"[{hostname}]" if ":" in hostname else hostname
     return f"tcp://{host}:{port}"
+
+
+def _valid_host(name: str) -> bool:
+    """An IPv4/IPv6 address, or a DNS name of labels of letters, digits and '-' (RFC 1123), at most 253 long."""
+    try:
+        ipaddress.ip_address(name)
+        return True
+    except ValueError:
+        pass
+    labels = name[:-1].split(".") if name.endswith(".") else name.split(".")
+    ok = all(0 < len(lb) <= 63 and lb.isascii() and lb.replace("-", "").isalnum() and lb[0] != "-" != lb[-1]
+             for lb in labels)  # fmt: skip
+    return ok and len(name) <= 253
 
 
 def connect(address: str, *, timeout: float = CONNECT_TIMEOUT, worker_timeout: float = WORKER_TIMEOUT):
@@ -347,6 +365,7 @@ def connect(address: str, *, timeout: float = CONNECT_TIMEOUT, worker_timeout: f
     except ImportError:  # pragma: no cover - without the dask extra
         raise InvalidInputError("The dask backend needs the 'dask' extra: pip install 'linkwear[dask]'.") from None
     _probe(address, timeout)
+    _probe_dask(address, timeout)
     try:
         client = Client(address, timeout=f"{timeout}s", set_as_default=False)
     except Exception as exc:  # noqa: BLE001 - any failure to connect becomes one line
@@ -375,6 +394,51 @@ def _probe(address: str, timeout: float):
         raise InvalidInputError(_unreachable(address, f"unknown host ({exc.strerror})")) from None
     except OSError as exc:
         raise InvalidInputError(_unreachable(address, exc.strerror or _why(exc))) from None
+
+
+def _probe_dask(address: str, timeout: float):
+    """Ask the peer who it is over Dask's protocol, with a hard deadline: a port that accepts connections but is
+    not a Dask scheduler (a silent server, an HTTP server) fails within ``timeout`` seconds.
+
+    ``distributed.Client`` waits for the handshake without a deadline, so this runs first, on its own event
+    loop in a daemon thread.
+    """
+    import asyncio
+    import threading
+
+    from distributed.comm import connect as comm_connect
+
+    async def identify():
+        comm = await comm_connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    outcome = {}
+
+    def run():
+        try:
+            outcome["reply"] = asyncio.run(asyncio.wait_for(identify(), timeout))
+        except BaseException as exc:  # noqa: BLE001 - reported below as one line
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=run, name="linkwear-dask-probe", daemon=True)
+    thread.start()
+    thread.join(timeout + 1.0)
+    error, reply = outcome.get("error"), outcome.get("reply")
+    if thread.is_alive() or isinstance(error, (TimeoutError, asyncio.TimeoutError)):
+        raise InvalidInputError(_unreachable(
+            address, f"it accepts connections but gave no Dask answer within {timeout:g} s (is it a Dask scheduler?)"
+        )) from None  # fmt: skip
+    if error is not None:
+        raise InvalidInputError(
+            _unreachable(address, f"it does not answer as a Dask scheduler ({_why(error)})")
+        ) from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        kind = reply.get("type") if isinstance(reply, dict) else type(reply).__name__
+        raise InvalidInputError(_unreachable(address, f"it answers as {kind!r}, not as a Dask scheduler"))
 
 
 def _unreachable(address: str, reason: str) -> str:
