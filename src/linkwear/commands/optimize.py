@@ -116,8 +116,9 @@ def cmd_optimize(args) -> int:
     baseline = parse_set(args.set)
     out = check_output_dir(args.out or default_name(f"optimize-{mech.name}-{mode}"), "--out")
     check_study_size(mech, kept=config.samples + 4 * config.pop * config.seeds, at_once=min(config.pop, 512),
-                     angles=config.settings.angles, what=f"optimize with --pop {config.pop} and --samples "
-                     f"{config.samples}", hint="lower '--pop' or '--samples'")  # fmt: skip
+                     angles=config.settings.angles, what=f"optimize with --pop {config.pop}, --samples "
+                     f"{config.samples} and --angles {config.settings.angles}",
+                     hint="lower '--pop', '--samples' or '--angles'")  # fmt: skip
     if args.chunk_size is None:
         workers = args.workers or 1
         args.chunk_size = max(1, -(-config.pop // workers))  # one chunk per worker and generation

@@ -224,8 +224,8 @@ def cmd_sobol(args) -> int:
     st = _Study(args, "sobol", need_design=False)
     n = args.n if args.n is not None else (QUICK["n"] if args.quick else 2048)
     check_study_size(st.mech, kept=n * (len(st.variables) + 2), at_once=min(n, 512), angles=st.settings.angles,
-                     what=f"sobol with --n {n} ({n * (len(st.variables) + 2)} designs)",
-                     hint="lower '--n'")  # fmt: skip
+                     what=f"sobol with --n {n} ({n * (len(st.variables) + 2)} designs), --angles {st.settings.angles}",
+                     hint="lower '--n' or '--angles'")  # fmt: skip
     st.out.mkdir(parents=True, exist_ok=True)
     checkpoint = st.out / "checkpoint.pkl"
     with st.executor as ex:
@@ -253,8 +253,9 @@ def cmd_tolerance(args) -> int:
     st = _Study(args, "tolerance", need_design=True)
     builds = args.builds if args.builds is not None else (QUICK["builds"] if args.quick else tol.DEFAULT_BUILDS)
     check_study_size(st.mech, kept=builds * len(args.sigmas), at_once=min(builds, 512), angles=st.settings.angles,
-                     what=f"tolerance with --builds {builds} at {len(args.sigmas)} levels",
-                     hint="lower '--builds'")  # fmt: skip
+                     what=f"tolerance with --builds {builds} x {len(args.sigmas)} levels, --angles "
+                     f"{st.settings.angles}",
+                     hint="lower '--builds' or '--angles'")  # fmt: skip
     st.out.mkdir(parents=True, exist_ok=True)
     checkpoint = st.out / "checkpoint.pkl"
     with st.executor as ex:

@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 from ..errors import InvalidInputError
+from ..evaluate import check_memory
 from ..mechanism import load_mechanism
 from ..report.tables import text_table
 from ..studies.io import to_json, write_bytes
@@ -68,11 +69,13 @@ def cmd_verify(args) -> int:
     mech = load_mechanism(args.mechanism)
     mode = mech.assembly(args.assembly).name
     out = check_output_file(args.out or default_name(f"verify-{_slug(mech.name)}-{_slug(mode)}.png"), "--out")
+    settings = settings_from(args)
+    check_memory(mech, mode, 1, settings.angles, settings.method, True, "lower '--angles'")
     result = verify(
         mech,
         design_lengths(mech, args),
         assembly=mode,
-        settings=settings_from(args),
+        settings=settings,
         steps_per_cycle=args.steps_per_cycle,
         step_size=args.step_size,
     )

@@ -196,6 +196,11 @@ def _as_mapping(mech: Mechanism, lengths, path: str, option: str) -> dict:
             f"{mech.n_lengths} lengths ({', '.join(mech.length_names)}); got {shown[:60]}."
         )
     for name, value in mapping.items():
+        if name not in mech.length_names:
+            raise InvalidInputError(
+                f"The '{option}' file {path!r} names unknown link {str(name)[:40]!r}; the links of {mech.name!r} are "
+                f"{', '.join(mech.length_names)}."
+            )
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InvalidInputError(
                 f"The '{option}' file {path!r}: the length of link {name!r} must be a number [mm]; "
