@@ -134,6 +134,75 @@ def test_a_bad_scheduler_address_exits_2_in_one_line(capsys):
     assert err.count("\n") == 1 and "'--scheduler'" in err and "scheme 'udp'" in err
 
 
+@pytest.mark.parametrize("address", ["tcp://[::1", "tcp://a..b:8786", "tcp://-x:1", "tcp://h:99999", "tcp://:8786"])
+def test_a_malformed_scheduler_address_is_one_line_not_a_traceback(address, capsys):
+    assert main(["tolerance", "--quick", "--design", "b=40", "--scheduler", address]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and "'--scheduler'" in err, err
+
+
+@contextmanager
+def _silent_port():
+    """A loopback port that accepts connections and never says a word (not a Dask scheduler)."""
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)
+    held, stop = [], threading.Event()
+
+    def accept():
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                held.append(server.accept()[0])
+            except OSError:
+                continue
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    try:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    finally:
+        stop.set()
+        thread.join(5)
+        for conn in held:
+            conn.close()
+        server.close()
+
+
+def test_a_port_that_accepts_but_never_answers_fails_within_the_timeout():
+    with _silent_port() as address:
+        start = time.monotonic()
+        with pytest.raises(InvalidInputError, match="gave no Dask answer within 2 s") as info:
+            with Executor("dask", scheduler=address, timeout=2.0):
+                pass
+        assert time.monotonic() - start < 8 and "\n" not in str(info.value)
+
+
+def test_an_http_server_as_scheduler_ends_in_one_line_and_exits_cleanly(tmp_path):
+    port = _closed_port()
+    with open(tmp_path / "http.log", "w") as log:
+        http = _spawn(["http.server", str(port), "--bind", "127.0.0.1", "--directory", str(tmp_path)], log)
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            with socket.socket() as probe:
+                if probe.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.2)
+        start = time.monotonic()
+        proc = subprocess.run([sys.executable, "-m", "linkwear.cli", "tolerance", "--quick", "--design", "b=40",
+                               "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "out")],
+                              capture_output=True, text=True, timeout=90, env=ENV)  # fmt: skip
+        assert time.monotonic() - start < 60
+        assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+        assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr
+        assert "Dask" in proc.stderr and f"127.0.0.1:{port}" in proc.stderr
+    finally:
+        _stop(http)
+
+
 # --------------------------------------------------------------- a real scheduler, two workers, one killed
 def _spawn(args, log):
     """A subprocess in its own process group (so it and its children can be stopped together)."""
