@@ -164,6 +164,8 @@ def cmd_new_mechanism(args) -> int:
     """Write the template; refuse to overwrite an existing file unless --force."""
     out = Path(args.out or f"{args.name}.toml")
     text = new_mechanism_text(args.name, args.template, out.name)
+    if out.exists() and not out.is_file():
+        raise InvalidInputError(f"The '--out' path {str(out)!r} of new-mechanism exists and is not a file.")
     check_output_file(out, "--out")
     if out.exists() and not args.force:
         raise InvalidInputError(f"The output file {str(out)!r} of new-mechanism exists; pass --force to overwrite it.")
