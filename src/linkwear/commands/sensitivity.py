@@ -19,6 +19,7 @@ from ..studies.designs import check_variables, resolve_lengths
 from ..studies.io import write_csv, write_json
 from ..units import m_to_mm, rad_s_to_rev_s, rev_s_to_rad_s
 from .common import (
+    DESIGN_HELP,
     add_executor_options,
     add_settings_options,
     check_output_dir,
@@ -47,8 +48,7 @@ def register(subparsers):
 def _common(p, study):
     p.add_argument("mechanism", nargs="?", default="jansen", help="built-in name or description file")
     p.add_argument("--assembly", metavar="MODE", help="assembly mode (default: the mechanism's default)")
-    p.add_argument("--design", nargs="+", metavar="SPEC", default=None,
-                   help="the design: a summary.json / lengths file and/or NAME=MM lengths")  # fmt: skip
+    p.add_argument("--design", nargs="+", metavar="SPEC", default=None, help=DESIGN_HELP)
     p.add_argument("--baseline", nargs="+", metavar="SPEC", default=None,
                    help="the baseline, as --design (default: the mechanism's default lengths)")  # fmt: skip
     p.add_argument("--vars", nargs="+", metavar="NAME", default=None,
