@@ -399,6 +399,7 @@ def test_evaluate_and_draw_take_design(tmp_path, jansen, capsys, monkeypatch):
         ("[" * 100_000 + "]" * 100_000, "", "nests too deeply"),
         ('{"lengths_mm": {"b": ' + "9" * 5000 + "}}", "", "too long a number"),
         ("\xff\xfe", "", "cannot be read"),
+        ('{"claims": [], "stages": {}}', "", "optimize-MODE"),
     ],
 )
 @pytest.mark.parametrize("command", ["evaluate", "draw", "verify", "tolerance"])

@@ -107,6 +107,12 @@ def _read_lengths(mech: Mechanism, path: str, option: str) -> dict:
         lengths = data["design_lengths_mm"]
     elif data and all(key in mech.length_names for key in data):
         lengths = data  # a file of NAME = MM entries
+    elif "claims" in data and "stages" in data:
+        folder = file.parent / "stages"
+        raise InvalidInputError(
+            f"{where} is the summary of 'linkwear reproduce'; its optimised designs are in "
+            f"{str(folder / 'optimize-MODE' / 'summary.json')!r} and front.csv there (MODE: paper or strandbeest)."
+        )
     else:
         raise InvalidInputError(
             f"{where} has neither 'representative.lengths_mm' nor 'lengths_mm', and is not a file of NAME = MM "
