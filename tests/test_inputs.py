@@ -296,6 +296,17 @@ def test_bad_lengths_in_the_api_raise_invalid_input(jansen, lengths):
     assert "lengths" in str(info.value) or "length of link" in str(info.value)
 
 
+def test_wrong_types_in_the_api_raise_invalid_input(jansen):
+    with pytest.raises(InvalidInputError, match="Unknown assembly mode"):
+        evaluate(jansen, assembly=["paper"], settings=DENSE)
+    with pytest.raises(InvalidInputError, match="mapping of link name"):
+        jansen.lengths([41.5])
+    with pytest.raises(InvalidInputError, match="Unknown link"):
+        jansen.lengths({("b",): 41.5})
+    with pytest.raises(InvalidInputError, match="must be a Settings"):
+        evaluate(jansen, settings={"angles": 36})
+
+
 @pytest.mark.parametrize(
     "field,value",
     [("omega", "6"), ("load", "20"), ("omega", 1e308), ("omega", 5e-324), ("load", 1e308), ("gravity", [9.81]),

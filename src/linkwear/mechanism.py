@@ -327,8 +327,13 @@ class Mechanism:
         overrides_mm : mapping of link name -> length [mm]
         """
         values = dict(zip(self.length_names, self.default_lengths_mm, strict=True))
+        if overrides_mm is not None and not isinstance(overrides_mm, dict):
+            raise InvalidInputError(
+                f"The overrides of Mechanism.lengths must be a mapping of link name to mm; got "
+                f"{type(overrides_mm).__name__}."
+            )
         for name, value in (overrides_mm or {}).items():
-            if name not in values:
+            if not isinstance(name, str) or name not in values:
                 raise InvalidInputError(
                     f"Unknown link {_short(name)} for mechanism {self.name!r}; its links are "
                     f"{', '.join(self.length_names)}."
@@ -339,7 +344,7 @@ class Mechanism:
     def assembly(self, name: str | None = None) -> Assembly:
         """The named assembly mode (default: the mechanism's default)."""
         name = self.default_assembly if name is None else name
-        if name not in self.assemblies:
+        if not isinstance(name, str) or name not in self.assemblies:
             raise InvalidInputError(
                 f"Unknown assembly mode {_short(name)} for mechanism {self.name!r}; its modes are "
                 f"{', '.join(self.assemblies)}."
