@@ -83,7 +83,8 @@ def _read_lengths(mech: Mechanism, path: str, option: str) -> dict:
             file, row = Path(head), label
     if not _is_file(file):
         raise InvalidInputError(
-            f"The '{option}' option takes files, FILE.csv:ROW and NAME=MM lengths; {path!r} is none of them."
+            f"The '{option}' option takes files, FILE.csv:ROW and NAME=MM lengths; {path[:200]!r} is neither an "
+            "existing file nor FILE.csv:ROW nor NAME=MM."
         )
     if row is not None or file.suffix.lower() == ".csv":
         if row is None:
