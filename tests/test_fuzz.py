@@ -86,6 +86,11 @@ FIELDS = [
     ('from = ["A", "B"]', "from", set()),
     ('bars = [["O", "A"]]', "bars", set()),
     ('point = "F"', "point", set()),
+    ('radii = ["coupler", "rocker"]', "radii", set()),
+    ('kind = "circle"', "kind", set()),
+    ('tip = "A"', "tip", set()),
+    ('body = "coupler"', "body", set()),
+    ("branches = { C = 1, F = 1 }", "branches", set()),
     ('name = "A (crank-coupler)"', "name", {"path", "absolute path", "long expression", "deep expression",
                                             "chained sums", "division by zero", "unknown name", "python code"}),
 ]  # fmt: skip
@@ -127,6 +132,25 @@ def test_malformed_descriptions_end_in_one_line(tmp_path_factory, text, command)
     check(code, err, seconds)
     assert not (folder / "x.png").exists() and not Path("PWNED").exists()
     assert not list(folder.parent.glob("*UP*")) and not list(folder.parent.parent.glob("*UP*"))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("field", FIELDS, ids=lambda f: f[0][:24])
+@pytest.mark.parametrize("size", [1, 400, 5000])
+def test_every_field_with_every_hostile_kind_is_one_line(field, kind, size):
+    """The whole grid of field x kind x size, parse only (fast): the classes that sampling may miss."""
+    from linkwear.errors import InvalidInputError
+    from linkwear.mechanism import parse_mechanism
+
+    line, key, fine = field
+    if kind in fine:
+        pytest.skip("a valid value there")
+    start = time.perf_counter()
+    with pytest.raises(InvalidInputError) as info:
+        parse_mechanism(EXAMPLE.replace(line, f"{key} = {toml_value(kind, size)}", 1), path="leg.toml")
+    message = str(info.value)
+    assert "\n" not in message and "leg.toml" in message and len(message) < 1000
+    assert time.perf_counter() - start < 2.0
 
 
 # ---------------------------------------------------------------------------------------- command lines
@@ -189,6 +213,25 @@ def test_malformed_command_lines_end_in_one_line(tmp_path_factory, argv):
         code, out, err, seconds = call(argv)
     check(code, err, seconds)
     assert not (folder / "o" / "summary.json").exists()
+
+
+def _grid():
+    for name, (base, options) in sorted(COMMANDS.items()):
+        for option in options:
+            for value in {**HOSTILE_OPTIONS, **STUDY_OPTIONS}[option]:
+                extra = ["--design", "b=40"] if name == "tolerance" and option != "--design" else []
+                yield pytest.param([*base, *extra, option, value], id=f"{name} {option} {value[:20]}")
+
+
+@pytest.mark.parametrize("argv", list(_grid()))
+def test_every_command_with_every_hostile_option_is_one_line(argv, tmp_path):
+    """The whole grid of command x option x value, in-process: the cases that sampling may miss."""
+    (tmp_path / "AFILE").write_text("x")
+    with contextlib.chdir(tmp_path):
+        if "--out" not in argv:
+            argv = argv + (["--out", "x.png"] if argv[0] == "draw" else [] if argv[0] == "evaluate" else ["--out", "o"])
+        code, out, err, seconds = call(argv)
+    check(code, err, seconds)
 
 
 # ------------------------------------------------------------------------------- a few, as subprocesses

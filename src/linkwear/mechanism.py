@@ -461,7 +461,10 @@ class _Parser:
             self.fail(where, "is missing")
         value = table[key]
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:
+                self.fail(where, f"must be a finite number; got an integer of {len(str(value))} digits")
         if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
             self.fail(where, f"must be a {_kind_name(kind)}; got {_short(value)}")
         if isinstance(value, (list, dict)) and len(value) > MAX_ITEMS:

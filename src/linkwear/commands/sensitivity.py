@@ -120,6 +120,8 @@ class _Study:
         self.variables = check_variables(self.mech, args.vars)
         self.wear = sens.check_wear_form(args.wear)
         self.settings = settings_from(args)
+        check_study_size(self.mech, kept=2, at_once=2, angles=self.settings.angles, hint="lower '--angles'",
+                         what=f"{study} at --angles {self.settings.angles}")  # fmt: skip
         if isinstance(args.seed, bool) or args.seed < 0:
             raise InvalidInputError(f"The '--seed' option must be an integer >= 0; got {args.seed!r}.")
         self.executor = executor_from(args)
