@@ -343,22 +343,17 @@ def _resolve_method(method: str) -> str:
 
 
 def check_memory(mech, mode, n_design: int, angles: int, method: str, traces: bool, hint: str):
-    """Refuse (InvalidInputError, with the estimate) an evaluation that cannot fit in this machine's memory."""
-    dense = method == "dense" or (traces and not _traces_on_fast_path(mech, mode))
+    """Refuse (InvalidInputError, with the estimate) an evaluation that cannot fit in this machine's memory.
+
+    Estimated for the path asked for; the fast path checks again if it hands traces to the dense path.
+    """
+    dense = method == "dense"
     designs = f"{n_design} design{'s' if n_design != 1 else ''}"
     limits.check_memory(
         limits.evaluation_bytes(mech, n_design, angles, dense=dense, traces=traces),
         f"evaluating {designs} at {angles} crank angles" + (" with traces" if traces else "") + f" ({method} method)",
         hint,
     )
-
-
-def _traces_on_fast_path(mech, mode) -> bool:
-    try:
-        from . import fast
-    except ImportError:  # pragma: no cover - without numba
-        return False
-    return fast.traces_available(mech, mode)
 
 
 def resolve_lengths(mech: Mechanism, lengths=None, lengths_mm=None, *, stacklevel: int = 2) -> np.ndarray:
@@ -487,6 +482,8 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
     from . import fast  # imported here: loading numba costs about a second
 
     if traces and not fast.traces_available(mech, mode):
+        check_memory(mech, mode, lengths.shape[0], settings.angles, "dense", traces,
+                     "evaluate fewer designs or angles at once, or pass traces=False")  # fmt: skip
         return _dense(mech, lengths, mode, settings, traces)  # the same traces, from the reference
     summary, trace = fast.run(mech, lengths, mode, settings, traces=traces)
     ok = summary["ok"]
