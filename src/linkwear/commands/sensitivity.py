@@ -23,9 +23,20 @@ from ..studies import tolerance as tol
 from ..studies.designs import check_variables, resolve_lengths
 from ..studies.io import write_csv, write_json
 from ..units import m_to_mm, rad_s_to_rev_s, rev_s_to_rad_s
-from .common import add_executor_options, add_settings_options, executor_from, settings_from
+from .common import (
+    DESIGN_HELP,
+    add_executor_options,
+    add_settings_options,
+    check_output_dir,
+    check_speed_load,
+    check_study_size,
+    executor_from,
+    settings_from,
+)
 
 FULL_ANGLES, QUICK_ANGLES = 361, 91
+MAX_GRID_VALUES = 100
+"""Speeds and loads of the envelope at most (each grid point is one evaluation of the design and the baseline)."""
 QUICK = {"speeds": np.linspace(0.5, 4.0, 4), "loads": np.linspace(5.0, 100.0, 4), "n": 64, "builds": 200}
 
 
@@ -42,8 +53,7 @@ def register(subparsers):
 def _common(p, study):
     p.add_argument("mechanism", nargs="?", default="jansen", help="built-in name or description file")
     p.add_argument("--assembly", metavar="MODE", help="assembly mode (default: the mechanism's default)")
-    p.add_argument("--design", nargs="+", metavar="SPEC", default=None,
-                   help="the design: a summary.json / lengths file and/or NAME=MM lengths")  # fmt: skip
+    p.add_argument("--design", nargs="+", metavar="SPEC", default=None, help=DESIGN_HELP)
     p.add_argument("--baseline", nargs="+", metavar="SPEC", default=None,
                    help="the baseline, as --design (default: the mechanism's default lengths)")  # fmt: skip
     p.add_argument("--vars", nargs="+", metavar="NAME", default=None,
@@ -119,10 +129,12 @@ class _Study:
         self.variables = check_variables(self.mech, args.vars)
         self.wear = sens.check_wear_form(args.wear)
         self.settings = settings_from(args)
+        check_study_size(self.mech, kept=2, at_once=2, angles=self.settings.angles, hint="lower '--angles'",
+                         what=f"{study} at --angles {self.settings.angles}")  # fmt: skip
         if isinstance(args.seed, bool) or args.seed < 0:
             raise InvalidInputError(f"The '--seed' option must be an integer >= 0; got {args.seed!r}.")
         self.executor = executor_from(args)
-        self.out = Path(args.out)
+        self.out = check_output_dir(Path(args.out), "--out")
         command = study if study == "tolerance" else f"sensitivity {study}"
         files = list(args.design or []) + list(args.baseline or [])
         self.command = command
@@ -163,14 +175,19 @@ class _Study:
 def _grid(items, default, name, unit, quick_default, quick, *, positive):
     if items is None:
         return np.asarray(quick_default if quick else default, dtype=float)
+    asked = len(items)
     try:
         if len(items) == 1 and ":" in items[0]:
             lo, hi, n = items[0].split(":")
-            values = np.linspace(float(lo), float(hi), int(n))
+            asked = int(n)
+            # more than MAX_GRID_VALUES is refused below, before anything that size is made
+            values = np.linspace(float(lo), float(hi), min(asked, MAX_GRID_VALUES + 1))
         else:
             values = np.array([float(v) for v in items])
     except ValueError:
         values = np.array([np.nan])
+    if asked > MAX_GRID_VALUES:
+        raise InvalidInputError(f"The '--{name}' option takes at most {MAX_GRID_VALUES} values; got {asked}.")
     ok = values.size >= 1 and np.all(np.isfinite(values)) and np.all(values > 0 if positive else values >= 0)
     if not ok:
         bound = "> 0" if positive else ">= 0"
@@ -186,6 +203,10 @@ def cmd_envelope(args) -> int:
     speeds = _grid(args.speeds, sens.DEFAULT_SPEEDS_REV_S, "speeds", "[rev/s]", QUICK["speeds"], args.quick,
                    positive=True)  # fmt: skip
     loads = _grid(args.loads, sens.DEFAULT_LOADS_N, "loads", "[N]", QUICK["loads"], args.quick, positive=False)
+    for speed in speeds:
+        check_speed_load(float(speed), 0.0, speed_flag="--speeds")
+    for load in loads:
+        check_speed_load(1.0, float(load), load_flag="--loads")
     with st.folder():
         return _envelope(st, speeds, loads)
 
@@ -242,6 +263,9 @@ def _elasticity(st, args, point) -> int:
 def cmd_sobol(args) -> int:
     st = _Study(args, "sobol", need_design=False)
     n = args.n if args.n is not None else (QUICK["n"] if args.quick else 2048)
+    check_study_size(st.mech, kept=n * (len(st.variables) + 2), at_once=min(n, 512), angles=st.settings.angles,
+                     what=f"sobol with --n {n} ({n * (len(st.variables) + 2)} designs), --angles {st.settings.angles}",
+                     hint="lower '--n' or '--angles'")  # fmt: skip
     with st.folder():
         return _sobol(st, args, n)
 
@@ -272,6 +296,10 @@ def _sobol(st, args, n) -> int:
 def cmd_tolerance(args) -> int:
     st = _Study(args, "tolerance", need_design=True)
     builds = args.builds if args.builds is not None else (QUICK["builds"] if args.quick else tol.DEFAULT_BUILDS)
+    check_study_size(st.mech, kept=builds * len(args.sigmas), at_once=min(builds, 512), angles=st.settings.angles,
+                     what=f"tolerance with --builds {builds} x {len(args.sigmas)} levels, --angles "
+                     f"{st.settings.angles}",
+                     hint="lower '--builds' or '--angles'")  # fmt: skip
     with st.folder():
         return _tolerance(st, args, builds)
 
