@@ -1,6 +1,7 @@
 """Results folders are untrusted: nothing read back runs code, bad files give one line, resume is keyed by content,
 one run per folder (a lock file), and every study takes --resume and --force."""
 
+import dataclasses
 import json
 import os
 import pickle
@@ -380,3 +381,145 @@ def test_optimize_without_a_representative_says_why_and_what_to_change(tmp_path,
     assert "--gens" in line and "lower --floor" in line
     summary = json.loads((tmp_path / "x" / "summary.json").read_text(encoding="utf-8"))
     assert summary["representative"] is None and summary["representative_reason"] in line
+
+
+# ------------------------------------------------------------------------------- hostile results folders
+def _npz(path: Path, members: dict, compression=0):
+    """An .npz written member by member: name -> bytes of an .npy file (``compression``: a zipfile constant)."""
+    import zipfile
+
+    meta = __import__("io").BytesIO()
+    np.save(meta, np.array(json.dumps({"format": "x"})))
+    with zipfile.ZipFile(path, "w", compression=compression) as archive:
+        archive.writestr("__meta__.npy", meta.getvalue())
+        for name, data in members.items():
+            archive.writestr(name, data)
+
+
+def _npy_header(shape, descr="<f8") -> bytes:
+    buffer = __import__("io").BytesIO()
+    np.lib.format.write_array_header_1_0(buffer, {"descr": descr, "fortran_order": False, "shape": shape})
+    return buffer.getvalue()
+
+
+def test_npz_memory_and_zip_bombs_are_refused_before_anything_is_allocated(tmp_path):
+    import tracemalloc
+    import zipfile
+
+    cases = {
+        # a 7 TiB shape declared in a 200-byte member: np.load would try to allocate it
+        "huge shape": lambda p: _npz(p, {"a.npy": _npy_header((10**12,)) + b"\0" * 64}),
+        "huge 2-d shape": lambda p: _npz(p, {"a.npy": _npy_header((10**6, 10**6), "<i8")}),
+        # 40 MB of zeros deflated to a few kB: decompressed on reading
+        "zip bomb": lambda p: _npz(p, {"a.npy": _npy_header((5 * 10**6,)) + bytes(40 * 10**6)}, zipfile.ZIP_DEFLATED),
+        # a bare .npy (not an archive) with a huge shape
+        "bare npy": lambda p: p.write_bytes(_npy_header((10**12,)) + b"\0" * 64),
+        "structured": lambda p: _npz(p, {"a.npy": _npy_header((2,), [("x", "<f8")]) + bytes(16)}),
+    }
+    for kind, make in cases.items():
+        path = tmp_path / f"{kind.replace(' ', '-')}.npz"
+        make(path)
+        tracemalloc.start()
+        try:
+            with pytest.raises(study_io.ResultsFileError) as info:
+                study_io.load_arrays(path)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert path.name in str(info.value) and "--force" in str(info.value), (kind, info.value)
+        assert peak < 5 * 10**6, (kind, peak)  # nothing near the declared size was allocated
+    # a genuine file still reads back, Fortran order, text and booleans included
+    arrays = {"f": np.asfortranarray(np.arange(6.0).reshape(2, 3)), "s": np.array(["a", "bc"]), "b": np.ones(3, bool)}
+    study_io.save_arrays(tmp_path / "ok.npz", arrays, {"n": 1})
+    meta, back = study_io.load_arrays(tmp_path / "ok.npz")
+    assert meta == {"n": 1} and all(np.array_equal(back[k], v) for k, v in arrays.items())
+
+
+def test_a_seed_checkpoint_with_wrongly_shaped_objectives_is_refused_in_one_line(tmp_path):
+    config = opt.StudyConfig.quick(pop=4, gens=2, seeds=1, samples=2, settings=Settings(angles=8))
+    ckpt = tmp_path / "checkpoints"
+    opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, progress=False)
+    path = ckpt / "floor-0.85-seed-0.npz"
+    meta, arrays = study_io.load_arrays(path)
+    for name, columns in (("f0", 3), ("g0", 0), ("x0", 2)):
+        study_io.save_arrays(path, {**arrays, name: np.zeros((len(arrays[name]), columns))}, meta)
+        with pytest.raises(study_io.ResultsFileError, match="holds malformed arrays") as info:
+            opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, resume=True,
+                                 progress=False)  # fmt: skip
+        assert "floor-0.85-seed-0.npz" in str(info.value)
+
+
+def test_the_lock_file_is_never_opened_through_a_link_or_as_a_non_file(tmp_path, capsys):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    linked = tmp_path / "linked"
+    linked.mkdir()
+    (linked / study_io.LOCK).symlink_to(victim)
+    with pytest.raises(InvalidInputError, match="symbolic link"):
+        study_io.lock_folder(linked)
+    assert victim.read_text() == "precious\n" and (linked / study_io.LOCK).is_symlink()
+    odd = tmp_path / "odd"
+    (odd / study_io.LOCK).mkdir(parents=True)
+    (tmp_path / "piped").mkdir()
+    os.mkfifo(tmp_path / "piped" / study_io.LOCK)
+    for folder in (linked, odd, tmp_path / "piped"):
+        code, _, err = _run([*ELASTICITY, "--out", str(folder)], capsys)
+        assert code == 2 and study_io.LOCK in _one_line(err), err
+    assert victim.read_text() == "precious\n"
+
+
+def test_a_link_inside_out_is_refused_and_nothing_outside_is_written_or_deleted(tmp_path, capsys):
+    victim = tmp_path / "elsewhere"
+    victim.mkdir()
+    (victim / "floor-0.85-seed-0.npz").write_bytes(b"someone else's file")
+    (victim / "thesis.tex").write_text("years of work")
+    before = {p.name: p.read_bytes() for p in victim.iterdir()}
+    out = tmp_path / "opt"
+    out.mkdir()
+    (out / "checkpoints").symlink_to(victim, target_is_directory=True)
+    for extra in ([], ["--force"], ["--resume"]):
+        code, _, err = _run([*OPTIMIZE, "--out", str(out), *extra], capsys)
+        assert code == 2 and "symbolic link" in _one_line(err) and "checkpoints" in err, err
+    assert {p.name: p.read_bytes() for p in victim.iterdir()} == before
+    assert not (out / study_io.LOCK).exists()
+
+
+def test_reproduce_never_empties_a_stage_folder_through_a_link(tmp_path, monkeypatch):
+    victim = tmp_path / "home"
+    victim.mkdir()
+    (victim / "thesis.tex").write_text("years of work")
+    config = paper.RecipeConfig.quick_settings()
+    first = paper.recipe(config)[0]
+    ran = []
+    stub = dataclasses.replace(first, run=lambda c, m: ran.append(1) or [])
+    monkeypatch.setattr(paper, "recipe", lambda config: [stub])
+    out = tmp_path / "repro"
+    (out / "stages").mkdir(parents=True)
+    (out / "stages" / first.name).symlink_to(victim, target_is_directory=True)
+    with pytest.raises(study_io.ResultsFileError, match="symbolic link"):
+        paper.reproduce(out, config=config)
+    assert sorted(os.listdir(victim)) == ["thesis.tex"] and not ran
+    # a link as an item of a stage folder (the library's own _prepare): the link goes, never what it points to
+    (out / "stages" / first.name).unlink()
+    ctx = paper.Context(out=out, config=config, executor=None, resume=False, log=None)
+    ctx.dir(first.name).mkdir(parents=True)
+    (ctx.dir(first.name) / "figures").symlink_to(victim, target_is_directory=True)
+    (ctx.dir(first.name) / "notes").symlink_to(victim / "thesis.tex")
+    paper._prepare(ctx, first, "x")
+    assert sorted(os.listdir(ctx.dir(first.name))) == ["started.json"]
+    assert (victim / "thesis.tex").read_text() == "years of work"
+
+
+def test_a_stage_result_names_only_built_in_mechanisms(tmp_path, jansen):
+    path = tmp_path / "result.npz"
+    study_io.save_objects(path, {"m": jansen})
+    assert study_io.load_objects(path)["m"] is jansen
+    elsewhere = tmp_path / "elsewhere.toml"
+    elsewhere.write_text(load_mechanism_text("jansen"), encoding="utf-8")
+    for name in (str(elsewhere), "../../elsewhere.toml", ["jansen"]):
+        tree, arrays = study_io.to_data({"m": jansen})
+        tree["items"][0][1]["name"] = name
+        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                            "tree": tree})  # fmt: skip
+        with pytest.raises(study_io.ResultsFileError, match="unknown built-in mechanism"):
+            study_io.load_objects(path)

@@ -6,9 +6,10 @@ Nothing here executes what it reads: checkpoints and stage results are JSON and 
 other settings) is refused with one line saying what is wrong and how to start fresh (:class:`ResultsFileError`).
 
 :func:`run_folder` guards one study's output folder: a lock file recording PID and host (a second live run is
-refused; a stale lock is taken over with a notice), removal of the temporary files of a killed save, a notice
-about old pickle files (never read), and ``run.json``, the content-keyed record of every input of the run that a
-``--resume`` must match.
+refused; a stale lock is taken over with a notice; the lock file is never opened through a symbolic link), the
+refusal of a folder that holds a symbolic link (writes and deletions never leave it), removal of the temporary
+files of a killed save, a notice about old pickle files (never read), and ``run.json``, the content-keyed record
+of every input of the run that a ``--resume`` must match.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import json
 import math
 import os
 import socket
+import stat
 import tempfile
 import zipfile
 from contextlib import contextmanager
@@ -188,20 +190,37 @@ def save_arrays(path, arrays: dict, meta: dict):
 
 
 def load_arrays(path, *, what: str = "linkwear checkpoint") -> tuple:
-    """``(meta, arrays)`` of a :func:`save_arrays` file, loaded with ``allow_pickle=False``.
+    """``(meta, arrays)`` of a :func:`save_arrays` file, read with ``allow_pickle=False``.
+
+    Every member is checked before it is read: stored uncompressed (as :func:`save_arrays` writes them), a plain
+    ``.npy`` array of numbers, booleans or text whose header declares no more bytes than the member holds. So a
+    file never needs more memory than its size on disk (no zip bomb, no huge shape in a small file).
 
     Raises ResultsFileError (one line) for anything that is not such a file: a pickle, garbage, an empty or a
-    truncated file, an archive without the metadata record.
+    truncated file, an archive without the metadata record, a compressed or oversized member.
     """
     path = Path(path)
     try:
-        if path.stat().st_size == 0:
+        size = path.stat().st_size
+        if size == 0:
             _refuse(path, f"is empty, not a {what}")
-        with np.load(path, allow_pickle=False) as archive:
-            if not hasattr(archive, "files") or _META not in archive.files:
-                _refuse(path, f"is not a {what} (no metadata record)")
-            arrays = {name: archive[name] for name in archive.files if name != _META}
-            meta = json.loads(str(archive[_META][()]), parse_constant=_no_constant)
+        with open(path, "rb") as fh:
+            if fh.read(4) != b"PK\x03\x04":
+                _refuse(path, f"is not a {what} (not an .npz archive)")
+        arrays = {}
+        with zipfile.ZipFile(path) as archive:
+            for info in archive.infolist():
+                name = info.filename.removesuffix(".npy")
+                if name == info.filename or name in arrays:
+                    _refuse(path, f"is not a {what} (a member {info.filename!r} that is not one .npy array)")
+                if info.compress_type != zipfile.ZIP_STORED or info.file_size > size:
+                    _refuse(path, f"is not a {what} (its member {info.filename!r} is compressed or larger than the "
+                                  "file)")  # fmt: skip
+                with archive.open(info) as member:
+                    arrays[name] = _read_member(member, info, path, what)
+        if _META not in arrays:
+            _refuse(path, f"is not a {what} (no metadata record)")
+        meta = json.loads(str(arrays.pop(_META)[()]), parse_constant=_no_constant)
     except ResultsFileError:
         raise
     except (OSError, ValueError, EOFError, KeyError, TypeError, zipfile.BadZipFile, RecursionError) as exc:
@@ -209,6 +228,22 @@ def load_arrays(path, *, what: str = "linkwear checkpoint") -> tuple:
     if not isinstance(meta, dict):
         _refuse(path, f"is not a {what} (its metadata is not an object)")
     return meta, arrays
+
+
+def _read_member(member, info, path, what) -> np.ndarray:
+    """One ``.npy`` member, after checking that its header asks for no more than the member holds."""
+    fmt = np.lib.format
+    version = fmt.read_magic(member)
+    if version not in ((1, 0), (2, 0)):
+        _refuse(path, f"is not a {what} (its member {info.filename!r} is .npy version {version})")
+    header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+    shape, _, dtype = header(member)
+    if dtype.hasobject or dtype.kind not in "biufcSU":
+        _refuse(path, f"is not a {what} (its member {info.filename!r} holds {dtype} values, not data)")
+    if math.prod(shape) * dtype.itemsize > info.file_size:
+        _refuse(path, f"is not a {what} (its member {info.filename!r} declares more data than it holds)")
+    member.seek(0)
+    return fmt.read_array(member, allow_pickle=False)
 
 
 # ------------------------------------------------------------------------------- objects as plain data
@@ -275,7 +310,7 @@ class _Malformed(Exception):
 
 def from_data(tree, arrays: dict):
     """The object :func:`to_data` stored; _Malformed when the tree is not such a record."""
-    from ..mechanism import load_mechanism
+    from ..mechanism import builtin_names, load_mechanism
 
     def dec(value):
         if value is None or isinstance(value, (bool, str, int, float)):
@@ -294,8 +329,10 @@ def from_data(tree, arrays: dict):
             return {"list": list, "tuple": tuple, "frozenset": frozenset}[tag](items)
         if tag == "dict":
             return {_key(dec(k)): dec(v) for k, v in (_pair(p) for p in _items(value))}
-        if tag == "builtin_mechanism":
-            return load_mechanism(str(value.get("name")))
+        if tag == "builtin_mechanism":  # only a built-in's name: never a path to a description elsewhere
+            if value.get("name") not in builtin_names():
+                raise _Malformed(f"an unknown built-in mechanism {value.get('name')!r}")
+            return load_mechanism(value["name"])
         if tag == "dataclass":
             cls = _dataclass(value.get("class"))
             fields = value.get("fields")
@@ -559,7 +596,7 @@ def lock_folder(folder, *, command: str = "linkwear", log=None) -> Lock:
     record = {"pid": os.getpid(), "host": _host(), "command": command,
               "started_at": datetime.now(UTC).isoformat(timespec="seconds")}  # fmt: skip
     for _ in range(20):
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, _MODE)
+        fd = _open_lock(path)
         try:
             locked = False
             if fcntl is not None:
@@ -594,11 +631,43 @@ def lock_folder(folder, *, command: str = "linkwear", log=None) -> Lock:
     raise _in_use(folder, None, path)
 
 
+def _open_lock(path: Path) -> int:
+    """Open (or create) the lock file, never through a symbolic link, and only if it is a regular file."""
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0), _MODE)
+    except OSError as exc:
+        kind = "a symbolic link" if path.is_symlink() else exc.strerror or type(exc).__name__
+        raise InvalidInputError(f"The lock file {str(path)!r} cannot be used ({kind}); linkwear writes it only as a "
+                                "regular file of its own; remove it or give another --out.") from None  # fmt: skip
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise InvalidInputError(f"The lock file {str(path)!r} cannot be used (not a regular file); remove it or give "
+                                "another --out.")  # fmt: skip
+    return fd
+
+
 def _read_fd(fd: int) -> str:
     try:
         return os.pread(fd, 65536, 0).decode("utf-8", "replace")
     except OSError:
         return ""
+
+
+def refuse_links(folder):
+    """Refuse (ResultsFileError, one line) a results folder that holds a symbolic link anywhere inside it.
+
+    linkwear writes, replaces and deletes files only inside its output folder; a link inside it (to a folder or a
+    file elsewhere) would carry those writes and deletions out of it, so such a folder is not used at all. The
+    folder itself may be a link (the user named it).
+    """
+    for root, dirs, files in os.walk(folder):
+        for name in dirs + files:
+            path = Path(root) / name
+            if path.is_symlink():
+                raise ResultsFileError(
+                    f"The folder {str(folder)!r} holds a symbolic link {str(path)!r} (to {os.readlink(path)!r}); "
+                    "linkwear never writes or deletes through a link; remove it or give another --out."
+                )
 
 
 def clean_temporary(folder) -> int:
@@ -653,6 +722,7 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
     say = log or (lambda message: None)
     lock = lock_folder(folder, command=f"linkwear {command}", log=say)
     try:
+        refuse_links(folder)
         removed = clean_temporary(folder)
         if removed:
             say(f"removed {removed} temporary file(s) that an interrupted save left in {str(folder)!r}")

@@ -613,7 +613,9 @@ def read_checkpoint(path, key: dict, kind: str = SEED_FORMAT) -> tuple | None:
     return meta, arrays
 
 
-def _seed_calls(path, meta, arrays) -> list:
+def _seed_calls(path, meta, arrays, problem) -> list:
+    """The stored evaluations ``(X, F, G)`` of a checkpoint, each checked against the problem's shape."""
+    columns = (problem.n_var, problem.n_obj, problem.n_ieq_constr)
     calls = []
     n = meta.get("calls")
     if not isinstance(n, int) or n < 0:
@@ -624,7 +626,8 @@ def _seed_calls(path, meta, arrays) -> list:
         except KeyError:
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (evaluation {i + 1} of {n} is "
                                       f"missing); {io.FRESH}.") from None  # fmt: skip
-        if any(v.dtype != np.float64 or v.ndim != 2 for v in call) or len({len(v) for v in call}) != 1:
+        shapes_ok = all(v.ndim == 2 and v.shape[1] == n for v, n in zip(call, columns, strict=True))
+        if not shapes_ok or any(v.dtype != np.float64 for v in call) or len({len(v) for v in call}) != 1:
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed arrays; {io.FRESH}.")
         calls.append(call)
     return calls
@@ -668,7 +671,7 @@ def run_seed(
     """
     key = io.plain(fingerprint or {})
     found = read_checkpoint(checkpoint, key) if resume else None
-    calls = _seed_calls(checkpoint, *found) if found is not None else []
+    calls = _seed_calls(checkpoint, *found, problem) if found is not None else []
     replayed = found[0].get("generations", 0) if found is not None else 0
     state = _new_state(problem, initial, seed, gens, key)
     tape = _Tape(calls, checkpoint)
@@ -691,7 +694,8 @@ def run_seed(
             f"The checkpoint {str(checkpoint)!r} holds more evaluations than this run makes; {io.FRESH}."
         )
     result = _finished(state, seed)
-    if checkpoint is not None and not (found is not None and found[0].get("done") is True):
+    unchanged = found is not None and found[0].get("done") is True and len(tape.calls) == len(calls)
+    if checkpoint is not None and not unchanged:
         _save_seed(checkpoint, key, tape, state, done=True)
     return result
 

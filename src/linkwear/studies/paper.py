@@ -273,7 +273,7 @@ def _prepare(ctx: Context, stage: Stage, digest: str):
         for item in folder.iterdir():
             if keep and item.name in ("checkpoints", "started.json"):
                 continue
-            shutil.rmtree(item) if item.is_dir() else item.unlink()
+            shutil.rmtree(item) if item.is_dir() and not item.is_symlink() else item.unlink()
     io.write_json(started, {"stage": stage.name, "hash": digest})
 
 
@@ -310,6 +310,7 @@ def reproduce(out, *, config: RecipeConfig | None = None, executor: Executor | N
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    io.refuse_links(out)  # stages are emptied and rewritten: never through a link out of the folder
     config = config or RecipeConfig()
     stages = recipe(config)
     progress = Progress(len(stages), stream)
