@@ -125,6 +125,46 @@ def test_interrupted_then_resumed_equals_uninterrupted(tmp_path, monkeypatch, ti
     assert resumed.summary() == tiny_result.summary()
 
 
+def test_resume_after_a_kill_in_the_random_search_or_before_the_final_save(tmp_path, monkeypatch, tiny_result):
+    # 1 baseline call + 2 seeds x 3 generations = 7 calls: the 8th is the random search
+    ckpt = tmp_path / "random"
+    with monkeypatch.context() as m:
+        _interrupt_after(m, 7)
+        with pytest.raises(KeyboardInterrupt):
+            opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, progress=False)
+    assert study_io.load_arrays(ckpt / "floor-0.85-seed-1.npz")[0]["done"] and not (ckpt / "random.npz").exists()
+    with Executor("process", workers=2, chunk_size=4) as pool:  # another executor on resume: the same numbers
+        resumed = opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, resume=True,
+                                       executor=pool, progress=False)  # fmt: skip
+    _same_front(tiny_result, resumed)
+    assert resumed.summary()["front"] == tiny_result.summary()["front"]
+    # killed after the last generation was saved but before the run was marked finished
+    ckpt, real = tmp_path / "final", opt._save_seed
+
+    def save(path, key, tape, state, done):
+        if done:
+            raise KeyboardInterrupt
+        real(path, key, tape, state, done)
+
+    with monkeypatch.context() as m:
+        m.setattr(opt, "_save_seed", save)
+        with pytest.raises(KeyboardInterrupt):
+            opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, progress=False)
+    meta, _ = study_io.load_arrays(ckpt / "floor-0.85-seed-0.npz")
+    assert not meta["done"] and meta["generations"] == 3 and meta["calls"] == 3
+    calls = []
+    monkeypatch.setattr(execution, "evaluate_batch", lambda m, x, **k: calls.append(len(x)) or real_batch(m, x, **k))
+    resumed = opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, resume=True,
+                                   progress=False)  # fmt: skip
+    _same_front(tiny_result, resumed)
+    assert resumed.summary() == tiny_result.summary()
+    assert calls.count(tiny().pop) == 3  # seed 2's three generations; seed 1's are replayed from its checkpoint
+    assert study_io.load_arrays(ckpt / "floor-0.85-seed-0.npz")[0]["done"]
+
+
+real_batch = execution.evaluate_batch
+
+
 def test_resume_refuses_checkpoints_of_other_settings(tmp_path):
     ckpt = tmp_path / "checkpoints"
     opt.run_optimization("jansen", assembly="paper", config=tiny(seeds=1, gens=2), checkpoint_dir=ckpt, progress=False)

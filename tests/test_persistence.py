@@ -523,3 +523,95 @@ def test_a_stage_result_names_only_built_in_mechanisms(tmp_path, jansen):
                                             "tree": tree})  # fmt: skip
         with pytest.raises(study_io.ResultsFileError, match="unknown built-in mechanism"):
             study_io.load_objects(path)
+
+
+def _stub_recipe(monkeypatch, summary: dict) -> list:
+    """Replace the recipe by one stage that writes ``summary`` as summary.json; returns the list of its runs."""
+    first = paper.recipe(paper.RecipeConfig.quick_settings())[0]
+    ran = []
+
+    def run(ctx, mode):
+        ran.append(1)
+        study_io.write_json(ctx.out / "summary.json", summary)
+        return [ctx.out / "summary.json"]
+
+    stub = dataclasses.replace(first, name="report", run=run, deps=())
+    monkeypatch.setattr(paper, "recipe", lambda config: [stub])
+    return ran
+
+
+SUMMARY = {"claims": [], "verdict_counts": {"reproduced": 0},
+           "timing": {"compute_s": 1.0, "this_invocation_wall_s": 1.0}}  # fmt: skip
+
+
+def test_a_stage_output_edited_after_it_finished_is_redone_not_trusted(tmp_path, monkeypatch, capsys):
+    ran = _stub_recipe(monkeypatch, SUMMARY)
+    out = tmp_path / "repro"
+    argv = ["reproduce", "--quick", "--out", str(out)]
+    assert main(argv) == 0 and len(ran) == 1
+    assert main([*argv, "--resume"]) == 0 and len(ran) == 1  # unchanged: skipped
+    (out / "summary.json").write_text('{"claims": "edited by hand"}')
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 0 and len(ran) == 2  # edited: redone, not read back
+    assert json.loads((out / "summary.json").read_text()) == SUMMARY
+    # a marker naming an output outside the folder is not a marker
+    marker = out / "stages" / "report" / "done.json"
+    record = json.loads(marker.read_text())
+    for outputs in (["/etc/hostname"], ["../../elsewhere"]):
+        marker.write_text(json.dumps({**record, "outputs": outputs}))
+        code, _, err = _run([*argv, "--resume"], capsys)
+        assert code == 2 and "done.json" in _one_line(err) and "not a linkwear stage marker" in err
+
+
+def test_a_forged_summary_with_a_matching_marker_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "repro"
+    argv = ["reproduce", "--quick", "--out", str(out)]
+    for forged in ({"claims": []}, {**SUMMARY, "timing": {"compute_s": "1"}}, {**SUMMARY, "verdict_counts": [1]}):
+        shutil.rmtree(out, ignore_errors=True)
+        _stub_recipe(monkeypatch, forged)
+        code, _, err = _run(argv, capsys)
+        assert code == 2 and "summary.json" in _one_line(err) and "not a linkwear reproduce summary" in err, err
+
+
+def test_stored_blocks_missing_a_field_or_misshapen_are_refused(tmp_path):
+    jansen = load_mechanism("jansen")
+    lengths, ckpt, settings = np.stack([jansen.default_lengths()] * 3), tmp_path / "blocks.npz", Settings(angles=16)
+    whole = sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+    meta, arrays = study_io.load_arrays(ckpt)
+    again = sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+    assert all(np.array_equal(again[k], whole[k], equal_nan=True) for k in whole)
+    n = len(lengths)
+    for field, change in (("wear_total_mean", None), ("wear_mean", np.zeros((n, 99))), ("margin", np.zeros((n, 2)))):
+        fields = [f for f in meta["fields"] if change is not None or f != field]
+        changed = {k: v for k, v in arrays.items() if change is not None or k != f"b0_{field}"}
+        if change is not None:
+            changed[f"b0_{field}"] = change
+        study_io.save_arrays(ckpt, changed, {**meta, "fields": fields})
+        with pytest.raises(study_io.ResultsFileError, match="malformed blocks"):
+            sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+
+
+def test_the_resume_key_covers_what_changes_numbers_and_nothing_else(tmp_path, monkeypatch):
+    parse, jansen = build_parser().parse_args, load_mechanism("jansen")
+    design = tmp_path / "design.toml"
+    design.write_text("b = 41.5\n")
+    tolerance = [*TOLERANCE[:4], str(design), *TOLERANCE[5:]]
+
+    def key(argv, files=()):
+        return study_io.command_inputs(vars(parse([*argv, "--out", "A"])), mechanism=jansen, files=files)
+
+    for argv in (OPTIMIZE, SOBOL, tolerance):
+        files = [str(design)] if argv is tolerance else []
+        base = key(argv, files)
+        for where in (["--workers", "2", "--chunk-size", "3", "--resume"], ["--scheduler", "tcp://127.0.0.1:1"],
+                      ["--force", "--chunk-size", "1"]):  # fmt: skip
+            assert key([*argv, *where], files) == base, where
+        for option, value in (("--angles", "9"), ("--speed", "2"), ("--load", "30"), ("--seed", "3")):
+            phrase = study_io.describe_difference(base, key([*argv, option, value], files))
+            assert phrase and f"settings.{option[2:]}" in phrase, (argv[0], option, phrase)
+        with monkeypatch.context() as m:
+            m.setattr(study_io, "__version__", "0.0.0")
+            assert "this is linkwear 0.0.0" in study_io.describe_difference(base, key(argv, files))
+    before = key(tolerance, [str(design)])
+    design.write_text("b = 41.6\n")
+    assert "the input file" in study_io.describe_difference(before, key(tolerance, [str(design)]))

@@ -10,8 +10,9 @@ table and builds ``summary.json`` and ``report.html``.
 Each stage is a function that reads earlier stages' results from ``DIR/stages/<name>/`` and writes its own
 outputs there (atomically): ``result.json`` and, for the stages whose objects later stages draw, ``result.npz``
 (data only, see :func:`linkwear.studies.io.save_objects`), and last a marker ``done.json`` with the hash of its
-settings (and of the stages it reads, the mechanism description's content and linkwear's version). With
-``resume=True`` a stage whose marker, hash and outputs are all in place is skipped; an unfinished
+settings (and of the stages it reads, the mechanism description's content and linkwear's version) and the
+SHA-256 of every output. With ``resume=True`` a stage whose marker and hash are in place and whose outputs are
+unchanged since (by content) is skipped; a stage whose output was edited, truncated or removed is redone; an unfinished
 optimisation, Sobol or tolerance stage continues from its own checkpoints. Every random step is seeded from
 :attr:`RecipeConfig.seed` and every seed is recorded, so a resumed run gives the same ``summary.json`` as an
 uninterrupted one (only the ``timing`` key differs).
@@ -247,20 +248,28 @@ def _marker(ctx: Context, stage: Stage) -> dict | None:
     if not path.exists():
         return None
     marker = io.read_json_object(path, what="linkwear stage marker", keys=("hash", "outputs", "wall_s"))
-    outputs = marker["outputs"]
-    if not isinstance(outputs, list) or not all(isinstance(p, str) for p in outputs):
+    outputs, digests = marker["outputs"], marker.get("sha256", {})
+    inside = isinstance(outputs, list) and all(isinstance(p, str) and _inside(p) for p in outputs)
+    if not inside or not isinstance(digests, dict) or not all(isinstance(d, str) for d in digests.values()):
         raise io.ResultsFileError(f"The file {str(path)!r} is not a linkwear stage marker; {io.FRESH}.")
     return marker
 
 
+def _inside(relative: str) -> bool:
+    """Whether a path recorded in a marker names a place inside the output folder."""
+    path = Path(relative)
+    return not path.is_absolute() and ".." not in path.parts
+
+
 def _is_done(ctx: Context, stage: Stage, digest: str) -> bool:
+    """Whether the stage finished with this ``digest`` and every output is still the file it wrote (by content)."""
     marker = _marker(ctx, stage)
     if marker is None or marker.get("hash") != digest:
         return False
-    outputs = marker["outputs"]
+    outputs, digests = marker["outputs"], marker.get("sha256", {})
     if any(p.endswith(".pkl") for p in outputs):  # written by a linkwear that pickled: never read, so redone
         return False
-    return all((ctx.out / p).is_file() and (ctx.out / p).stat().st_size > 0 for p in outputs)
+    return all((ctx.out / p).is_file() and digests.get(p) == io.file_fingerprint(ctx.out / p) for p in outputs)
 
 
 def _prepare(ctx: Context, stage: Stage, digest: str):
@@ -288,10 +297,12 @@ def run_stage(ctx: Context, stage: Stage, digest: str) -> dict:
         "hash": digest,
         "run_id": uuid.uuid4().hex,
         "outputs": sorted({str(Path(p).resolve().relative_to(ctx.out.resolve())) for p in outputs}),
+        "sha256": {},
         "wall_s": round(time.perf_counter() - t0, 3),
         "started_at": started,
         "finished_at": datetime.now(UTC).isoformat(timespec="seconds"),
     }
+    marker["sha256"] = {p: io.file_fingerprint(ctx.out / p) for p in marker["outputs"]}
     io.write_json(ctx.dir(stage.name) / "done.json", marker)
     return marker
 
@@ -328,7 +339,22 @@ def reproduce(out, *, config: RecipeConfig | None = None, executor: Executor | N
             ctx.invocation = {"started_at": started, "wall_s": time.perf_counter() - t0, "resumed": resume}
         marker = run_stage(ctx, stage, digest)
         progress.line(n, stage.name, f"done in {marker['wall_s']:.1f} s")
-    return io.read_json_object(out / "summary.json", what="linkwear reproduce summary")
+    return _read_summary(out / "summary.json")
+
+
+def _read_summary(path: Path) -> dict:
+    """``summary.json`` as the report stage writes it (ResultsFileError, one line, for anything else)."""
+    summary = io.read_json_object(path, what="linkwear reproduce summary", keys=("claims", "verdict_counts", "timing"))
+    timing, counts = summary["timing"], summary["verdict_counts"]
+    ok = isinstance(summary["claims"], list) and isinstance(counts, dict) and all(map(_number, counts.values()))
+    times = ("compute_s", "this_invocation_wall_s")
+    if not ok or not isinstance(timing, dict) or not all(_number(timing.get(k)) for k in times):
+        raise io.ResultsFileError(f"The file {str(path)!r} is not a linkwear reproduce summary; {io.FRESH}.")
+    return summary
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 # ------------------------------------------------------------------------------------ the study stages

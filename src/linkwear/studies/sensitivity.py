@@ -20,7 +20,7 @@ import numpy as np
 from .. import __version__, kinematics
 from ..errors import InvalidInputError
 from ..evaluate import Settings
-from ..execution import Executor, evaluate_batch, progress_bar, spawn_seeds
+from ..execution import SUMMARY_FIELDS, Executor, evaluate_batch, progress_bar, spawn_seeds
 from ..mechanism import load_mechanism
 from ..space import DesignSpace
 from ..wear import WEAR_FORMS
@@ -75,7 +75,7 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
     mech = load_mechanism(mech)
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
     key = _fingerprint(mech, lengths, assembly, settings)
-    parts = _load_blocks(checkpoint, key, lengths.shape[0]) if checkpoint else []
+    parts = _load_blocks(checkpoint, key, lengths.shape[0], len(mech.pins)) if checkpoint else []
     starts = range(0, lengths.shape[0], BLOCK)
     bar = progress_bar(lengths.shape[0], label) if label else None
     try:
@@ -100,8 +100,14 @@ def _save_blocks(path, key, parts):
     io.save_arrays(path, arrays, {"format": BLOCKS_FORMAT, "key": key, "blocks": len(parts), "fields": fields})
 
 
-def _load_blocks(path, key, n_design) -> list:
-    """The stored blocks of a checkpoint with this ``key`` (none when there is no file or it has another key)."""
+_TOTALS = ("wear_total_mean", "wear_total_exact")
+
+
+def _load_blocks(path, key, n_design, n_pin) -> list:
+    """The stored blocks of a checkpoint with this ``key`` (none when there is no file or it has another key).
+
+    Each block must hold every summary field, as numbers of shape (size,) or (size, n_pin).
+    """
     if not Path(path).exists():
         return []
     meta, arrays = io.load_arrays(path, what="linkwear checkpoint")
@@ -119,7 +125,9 @@ def _load_blocks(path, key, n_design) -> list:
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (block {n + 1} of {blocks} is "
                                       f"incomplete); {io.FRESH}.") from None  # fmt: skip
         size = min(BLOCK, n_design - n * BLOCK)
-        if "assembles" not in part or any(v.shape[:1] != (size,) or v.dtype.kind not in "biuf" for v in part.values()):
+        shapes = ((size,), (size, n_pin))
+        complete = set(SUMMARY_FIELDS + _TOTALS) <= set(part)
+        if not complete or any(v.shape not in shapes or v.dtype.kind not in "biuf" for v in part.values()):
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed blocks; {io.FRESH}.")
         parts.append(part)
     return parts
