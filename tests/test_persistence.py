@@ -615,3 +615,16 @@ def test_the_resume_key_covers_what_changes_numbers_and_nothing_else(tmp_path, m
     before = key(tolerance, [str(design)])
     design.write_text("b = 41.6\n")
     assert "the input file" in study_io.describe_difference(before, key(tolerance, [str(design)]))
+
+
+def test_a_lock_of_a_live_process_that_holds_no_lock_is_stale(tmp_path):
+    # PID 1 is alive but is not a linkwear run holding the lock (the kernel lock decides, not the PID): taken over
+    folder, notes = tmp_path / "f", []
+    folder.mkdir()
+    for text in (json.dumps({"pid": 1, "host": study_io._host(), "command": "linkwear optimize"}), "\x00garbage{["):
+        (folder / study_io.LOCK).write_text(text)
+        lock = study_io.lock_folder(folder, log=notes.append)
+        assert json.loads((folder / study_io.LOCK).read_text())["pid"] == os.getpid()
+        lock.release()
+        assert not (folder / study_io.LOCK).exists()
+    assert len(notes) == 1 and "took over the stale lock of process 1" in notes[0]
