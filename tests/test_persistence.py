@@ -628,3 +628,4 @@ def test_a_lock_of_a_live_process_that_holds_no_lock_is_stale(tmp_path):
         lock.release()
         assert not (folder / study_io.LOCK).exists()
     assert len(notes) == 1 and "took over the stale lock of process 1" in notes[0]
+

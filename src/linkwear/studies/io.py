@@ -459,6 +459,14 @@ def mechanism_record(mech) -> dict:
     return {"name": mech.name, "sha256": mechanism_fingerprint(mech), "source": str(mech.path)}
 
 
+def content_key(mechanism=None, **parts) -> dict:
+    """A content key, JSON-ready: linkwear's version, the mechanism's :func:`mechanism_record` (if given), ``parts``."""
+    record = {"linkwear": __version__}
+    if mechanism is not None:
+        record["mechanism"] = mechanism_record(mechanism)
+    return plain({**record, **parts})
+
+
 def difference(stored, current, path=()) -> tuple | None:
     """The first place where two JSON values differ: ``(path tuple, stored value, current value)``, or None.
 
@@ -543,7 +551,6 @@ def _lock_record(text: str):
 
 class FolderInUseError(InvalidInputError):
     """Another live linkwear run holds the output folder."""
-
 
 
 class Lock:
@@ -685,7 +692,7 @@ def old_pickles(folder) -> list:
     return sorted(p for p in Path(folder).rglob("*.pkl") if p.is_file())
 
 
-def _check_run_record(path: Path, command: str, inputs: dict) -> dict:
+def _check_run_record(path: Path, command: str) -> dict:
     record = read_json_object(path, what="linkwear run record", keys=("format", "command", "inputs"))
     if record["format"] != RUN_FORMAT:
         _refuse(path, "is not a linkwear run record")
@@ -733,7 +740,7 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
         key = {"format": RUN_FORMAT, "command": command, "inputs": plain(inputs)}
         path = folder / RUN
         if resume and path.exists():
-            stored = _check_run_record(path, command, key["inputs"])
+            stored = _check_run_record(path, command)
             change = describe_difference(stored["inputs"], key["inputs"], written="this folder's run was started")
             if change is not None:
                 raise ResultsFileError(f"Cannot resume in {str(folder)!r}: {change}; {FRESH}.")
@@ -769,10 +776,7 @@ def command_inputs(options: dict, *, mechanism=None, files=()) -> dict:
     files : iterable of str, option values that may name input files (e.g. ``--design`` items); those that
         name an existing file (also ``FILE:ROW``) are keyed by the file's content
     """
-    record = {"linkwear": __version__}
-    if mechanism is not None:
-        record["mechanism"] = mechanism_record(mechanism)
-    record["settings"] = {k: v for k, v in sorted(options.items()) if k not in _NOT_INPUTS and k != "mechanism"}
+    settings = {k: v for k, v in sorted(options.items()) if k not in _NOT_INPUTS and k != "mechanism"}
     digests = {}
     for item in files:
         item = str(item)
@@ -784,5 +788,4 @@ def command_inputs(options: dict, *, mechanism=None, files=()) -> dict:
                     break
             except OSError:
                 continue
-    record["files"] = digests
-    return plain(record)
+    return content_key(mechanism, settings=settings, files=digests)

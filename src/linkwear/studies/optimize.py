@@ -538,7 +538,7 @@ def _caller_random_state():
         random.setstate(py_state)
 
 
-def _new_state(problem, initial, seed, gens, fingerprint) -> dict:
+def _new_state(problem, initial, seed, gens) -> dict:
     algorithm = NSGA2(
         pop_size=len(initial),
         sampling=initial,
@@ -548,7 +548,6 @@ def _new_state(problem, initial, seed, gens, fingerprint) -> dict:
     )
     algorithm.setup(problem, termination=("n_gen", gens), seed=int(seed), verbose=False)
     return {
-        "fingerprint": fingerprint,
         "algorithm": algorithm,
         "history": [],
         "np_random": np.random.RandomState(int(seed)).get_state(),
@@ -673,7 +672,7 @@ def run_seed(
     found = read_checkpoint(checkpoint, key) if resume else None
     calls = _seed_calls(checkpoint, *found, problem) if found is not None else []
     replayed = found[0].get("generations", 0) if found is not None else 0
-    state = _new_state(problem, initial, seed, gens, key)
+    state = _new_state(problem, initial, seed, gens)
     tape = _Tape(calls, checkpoint)
     problem.tape = tape
     bar = _bar(gens, label, min(int(replayed), gens) if isinstance(replayed, int) else 0)
@@ -1227,7 +1226,7 @@ def _context(space, baseline, config, mode, executor, seeds, checkpoint_dir, res
         seeds=tuple(seeds["runs"]),
         checkpoint_dir=directory,
         resume=resume,
-        fingerprint={"linkwear": __version__, "mechanism": io.mechanism_record(space.mechanism), "settings": record},
+        fingerprint=io.content_key(space.mechanism, settings=record),
         progress=progress,
         log=log or (lambda message: None),
     )

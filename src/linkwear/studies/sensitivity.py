@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__, kinematics
+from .. import kinematics
 from ..errors import InvalidInputError
 from ..evaluate import Settings
 from ..execution import SUMMARY_FIELDS, Executor, evaluate_batch, progress_bar, spawn_seeds
@@ -141,11 +141,8 @@ def _update(bar, n):
 def _fingerprint(mech, lengths, assembly, settings) -> dict:
     """The content key of a set of designs to evaluate: designs, mechanism content, mode, settings, version."""
     record = dataclasses.asdict(settings) if settings is not None else None
-    return io.plain({
-        "linkwear": __version__, "mechanism": io.mechanism_record(mech), "assembly": mech.assembly(assembly).name,
-        "settings": record, "designs": [list(lengths.shape), hashlib.sha256(lengths.tobytes()).hexdigest()],
-        "block": BLOCK,
-    })  # fmt: skip
+    return io.content_key(mech, assembly=mech.assembly(assembly).name, settings=record,
+                          designs=[list(lengths.shape), hashlib.sha256(lengths.tobytes()).hexdigest()], block=BLOCK)
 
 
 def require_assembles(mech, designs: dict, *, assembly=None, settings=None, executor=None) -> dict:
