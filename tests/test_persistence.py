@@ -629,3 +629,9 @@ def test_a_lock_of_a_live_process_that_holds_no_lock_is_stale(tmp_path):
         assert not (folder / study_io.LOCK).exists()
     assert len(notes) == 1 and "took over the stale lock of process 1" in notes[0]
 
+
+def test_an_out_folder_that_cannot_be_created_is_refused_in_one_line(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    for out in (tmp_path / "file" / "sub", Path("/proc/linkwear-test/x")):
+        code, _, err = _run([*ELASTICITY, "--out", str(out)], capsys)
+        assert code == 2 and "cannot be created" in _one_line(err) and str(out) in err, err

@@ -725,7 +725,11 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise InvalidInputError(f"The '--out' option must name a folder; {str(folder)!r} is a file.")
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise InvalidInputError(f"The '--out' folder {str(folder)!r} cannot be created ({why}).") from None
     say = log or (lambda message: None)
     lock = lock_folder(folder, command=f"linkwear {command}", log=say)
     try:
