@@ -635,3 +635,25 @@ def test_an_out_folder_that_cannot_be_created_is_refused_in_one_line(tmp_path, c
     for out in (tmp_path / "file" / "sub", Path("/proc/linkwear-test/x")):
         code, _, err = _run([*ELASTICITY, "--out", str(out)], capsys)
         assert code == 2 and "cannot be created" in _one_line(err) and str(out) in err, err
+
+
+def test_stage_results_never_rebuild_mechanism_parts_or_imported_classes(tmp_path, jansen):
+    path = tmp_path / "result.npz"
+    settings = Settings(angles=12)
+    tree, arrays = study_io.to_data(settings)
+    fields = {"name": "x", "point": "P", "bodies": {"$type": "tuple", "items": []}}
+    crafted = {  # a description's part (never parsed, so never checked), and classes only imported by the module
+        "linkwear.mechanism:Pin": fields,
+        "linkwear.evaluate:Mechanism": {f.name: None for f in dataclasses.fields(type(jansen))},
+        "linkwear.studies.sensitivity:Executor": {f.name: None for f in dataclasses.fields(execution.Executor)},
+    }
+    for cls, values in crafted.items():
+        tree = {"$type": "dataclass", "class": cls, "fields": values}
+        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                            "tree": tree})  # fmt: skip
+        with pytest.raises(study_io.ResultsFileError, match="holds"):
+            study_io.load_objects(path)
+    with pytest.raises(TypeError, match="only a built-in mechanism"):
+        study_io.to_data(load_mechanism(str(_leg(tmp_path))))
+    study_io.save_objects(path, settings)
+    assert study_io.load_objects(path) == settings

@@ -293,10 +293,11 @@ def to_data(obj) -> tuple:
             cls = type(value)
             if cls.__module__ not in _MODULES:
                 raise TypeError(f"cannot store a {cls.__qualname__} as data")
-            if cls.__module__ == "linkwear.mechanism" and cls.__name__ == "Mechanism":
-                path = str(value.path)
-                if path.startswith("<built-in ") and path.endswith(">"):
+            if cls.__module__ == _NOT_REBUILT:
+                path = str(getattr(value, "path", ""))
+                if cls.__name__ == "Mechanism" and path.startswith("<built-in ") and path.endswith(">"):
                     return {_TAG: "builtin_mechanism", "name": path[len("<built-in ") : -1]}
+                raise TypeError(f"cannot store a {cls.__qualname__} as data (only a built-in mechanism, by name)")
             fields = {f.name: enc(getattr(value, f.name)) for f in dataclasses.fields(value)}
             return {_TAG: "dataclass", "class": f"{cls.__module__}:{cls.__qualname__}", "fields": fields}
         raise TypeError(f"cannot store a {type(value).__name__} as data")
@@ -379,14 +380,19 @@ def _key(key):
     return key
 
 
+_NOT_REBUILT = "linkwear.mechanism"
+"""Mechanism descriptions are never rebuilt from stored fields (they feed generated kernels): built-ins by name."""
+
+
 def _dataclass(name):
     if not isinstance(name, str) or ":" not in name:
         raise _Malformed("a dataclass without a class name")
     module, qualname = name.split(":", 1)
-    if module not in _MODULES or "." in qualname:
+    if module not in _MODULES or module == _NOT_REBUILT or "." in qualname:
         raise _Malformed(f"a class outside linkwear's data classes ({name!r})")
     cls = getattr(importlib.import_module(module), qualname, None)
-    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+    # defined in that module itself: not a name it imports (linkwear.evaluate's Mechanism, an Executor)
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)) or cls.__module__ != module:
         raise _Malformed(f"an unknown class {name!r}")
     return cls
 
