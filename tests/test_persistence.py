@@ -657,3 +657,26 @@ def test_stage_results_never_rebuild_mechanism_parts_or_imported_classes(tmp_pat
         study_io.to_data(load_mechanism(str(_leg(tmp_path))))
     study_io.save_objects(path, settings)
     assert study_io.load_objects(path) == settings
+
+
+def test_stage_result_fields_of_the_wrong_type_are_refused(tmp_path, jansen):
+    ev = evaluate(jansen, jansen.default_lengths(), assembly="paper", settings=Settings(angles=12, method="dense"))
+    path = tmp_path / "result.npz"
+    listed = {"$type": "list", "items": [1.0]}
+    for where, wrong in ((("settings", "angles"), "12"), (("lengths",), "not an array"), (("settings",), 5),
+                         (("assembly",), 3.0), (("mechanism",), None), (("pos",), listed)):  # fmt: skip
+        tree, arrays = study_io.to_data(ev)
+        node = tree
+        for name in where[:-1]:
+            node = node["fields"][name]
+        node["fields"][where[-1]] = wrong
+        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                            "tree": tree})  # fmt: skip
+        with pytest.raises(study_io.ResultsFileError, match=f"{where[-1]} that is a") as info:
+            study_io.load_objects(path)
+        assert "\n" not in str(info.value) and "result.npz" in str(info.value)
+    tree, arrays = study_io.to_data(ev)
+    tree["fields"]["pos"] = None  # None where the annotation allows it
+    study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                        "tree": tree})  # fmt: skip
+    assert study_io.load_objects(path).pos is None

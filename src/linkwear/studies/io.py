@@ -342,7 +342,7 @@ def from_data(tree, arrays: dict):
             known = {f.name: f for f in dataclasses.fields(cls)}
             if set(fields) != set(known):
                 raise _Malformed(f"other fields of {cls.__qualname__}")
-            args = {k: dec(v) for k, v in fields.items()}
+            args = {k: _typed(cls, known[k], dec(v)) for k, v in fields.items()}
             obj = object.__new__(cls)
             for k, v in args.items():
                 object.__setattr__(obj, k, v)
@@ -353,6 +353,29 @@ def from_data(tree, arrays: dict):
         return dec(tree)
     except (KeyError, TypeError, ValueError, RecursionError, LookupError) as exc:
         raise _Malformed(str(exc)) from None
+
+
+_TYPES = {"str": str, "int": int, "float": (int, float), "bool": bool, "tuple": tuple, "list": list, "dict": dict,
+          "frozenset": frozenset, "None": type(None), "np.ndarray": np.ndarray}  # fmt: skip
+"""The annotations :func:`_typed` checks, and the values each admits."""
+
+
+def _typed(cls, field, value):
+    """``value`` if it has the type that ``field``'s annotation names; _Malformed otherwise.
+
+    Checked: the built-in types, ndarray and the dataclasses of the class's module, alone or in a union with None;
+    a field annotated otherwise (``object``, a generic) takes any value.
+    """
+    allowed = []
+    for name in str(field.type).split("|"):
+        name = name.strip().split("[")[0]
+        kind = _TYPES.get(name) or getattr(importlib.import_module(cls.__module__), name, None)
+        if not isinstance(kind, (type, tuple)) or kind is object:
+            return value
+        allowed.append(kind)
+    if not any(isinstance(value, kind) for kind in allowed):
+        raise _Malformed(f"a {cls.__qualname__}.{field.name} that is a {type(value).__name__}, not {field.type}")
+    return value
 
 
 def _bad(what):
