@@ -680,3 +680,13 @@ def test_stage_result_fields_of_the_wrong_type_are_refused(tmp_path, jansen):
     study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
                                         "tree": tree})  # fmt: skip
     assert study_io.load_objects(path).pos is None
+
+
+
+def test_a_fifo_in_place_of_a_json_record_is_refused_not_waited_on(tmp_path):
+    out = tmp_path / "fifo"
+    out.mkdir()
+    os.mkfifo(out / study_io.RUN)
+    cmd = [sys.executable, "-m", "linkwear.cli", *ELASTICITY, "--out", str(out), "--resume"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)  # a plain read of a FIFO never returns
+    assert proc.returncode == 2 and "run.json" in _one_line(proc.stderr) and "not a regular file" in proc.stderr

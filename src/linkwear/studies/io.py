@@ -146,15 +146,24 @@ def read_json(path, *, what: str = "linkwear file"):
     """
     path = Path(path)
     try:
-        data = path.read_bytes()
+        data = _read_regular(path)
     except OSError as exc:
         _refuse(path, f"cannot be read as a {what} ({exc.strerror or exc})")
+    if data is None:
+        _refuse(path, f"is not a regular file, not a {what}")
     if not data.strip():
         _refuse(path, f"is empty, not a {what}")
     try:
         return json.loads(data.decode("utf-8"), parse_constant=_no_constant)
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         _refuse(path, f"is not a {what} (not JSON: {type(exc).__name__})")
+
+
+def _read_regular(path: Path) -> bytes | None:
+    """The bytes of ``path``, or None when it is not a regular file (a FIFO would block a plain read forever)."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        return fh.read() if stat.S_ISREG(os.fstat(fd).st_mode) else None
 
 
 def _no_constant(name):
