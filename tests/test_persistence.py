@@ -690,3 +690,20 @@ def test_a_fifo_in_place_of_a_json_record_is_refused_not_waited_on(tmp_path):
     cmd = [sys.executable, "-m", "linkwear.cli", *ELASTICITY, "--out", str(out), "--resume"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)  # a plain read of a FIFO never returns
     assert proc.returncode == 2 and "run.json" in _one_line(proc.stderr) and "not a regular file" in proc.stderr
+
+
+def test_fingerprints_of_large_files_are_computed_in_chunks(tmp_path):
+    import hashlib
+    import tracemalloc
+
+    big = tmp_path / "big.bin"
+    with open(big, "wb") as fh:
+        fh.truncate(64 * 2**20)  # a 64 MiB output named in a marker, or a design file
+    tracemalloc.start()
+    try:
+        digest = study_io.file_fingerprint(big)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert digest == hashlib.sha256(bytes(64 * 2**20)).hexdigest()
+    assert peak < 4 * 2**20, peak

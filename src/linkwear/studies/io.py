@@ -485,8 +485,9 @@ def mechanism_fingerprint(mech) -> str:
 
 
 def file_fingerprint(path) -> str:
-    """SHA-256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    """SHA-256 of a file's bytes (read in chunks: a large file needs no more memory than a small one)."""
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 def mechanism_record(mech) -> dict:
