@@ -707,3 +707,13 @@ def test_fingerprints_of_large_files_are_computed_in_chunks(tmp_path):
         tracemalloc.stop()
     assert digest == hashlib.sha256(bytes(64 * 2**20)).hexdigest()
     assert peak < 4 * 2**20, peak
+
+
+def test_a_json_record_larger_than_any_linkwear_writes_is_refused_unparsed(tmp_path, monkeypatch):
+    monkeypatch.setattr(study_io, "JSON_LIMIT", 2**20, raising=False)
+    path = tmp_path / "done.json"
+    path.write_text("[" + "0," * 2**20 + "0]")  # valid JSON: parsed, a million ints (in a real attack, billions)
+    with pytest.raises(study_io.ResultsFileError, match="larger than any linkwear record"):
+        study_io.read_json(path)
+    path.write_text(json.dumps({"hash": "x" * 1000}))
+    assert study_io.read_json(path)["hash"] == "x" * 1000

@@ -159,11 +159,22 @@ def read_json(path, *, what: str = "linkwear file"):
         _refuse(path, f"is not a {what} (not JSON: {type(exc).__name__})")
 
 
+JSON_LIMIT = 64 * 2**20
+"""The largest JSON record linkwear reads back [bytes]: its own are far smaller, and parsing a large one costs
+many times its size in memory."""
+
+
 def _read_regular(path: Path) -> bytes | None:
     """The bytes of ``path``, or None when it is not a regular file (a FIFO would block a plain read forever)."""
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     with os.fdopen(fd, "rb") as fh:
-        return fh.read() if stat.S_ISREG(os.fstat(fd).st_mode) else None
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            return None
+        if info.st_size > JSON_LIMIT:
+            _refuse(path, f"is larger than any linkwear record ({info.st_size / 2**20:.0f} MiB > "
+                          f"{JSON_LIMIT / 2**20:.0f} MiB)")  # fmt: skip
+        return fh.read()
 
 
 def _no_constant(name):
