@@ -231,15 +231,19 @@ def test_truncated_and_empty_checkpoints_are_refused_in_one_line(tmp_path, capsy
 
 def test_temporary_files_of_a_killed_save_are_removed_on_the_next_run(tmp_path, capsys):
     out = tmp_path / "el"
-    leftovers = [out / ".summary.json.k2j3.tmp", out / "sub" / ".checkpoint.npz.x9.tmp"]
+    out.mkdir()
+    fd, made = __import__("tempfile").mkstemp(dir=out, prefix=".summary.json.", suffix=".tmp")  # as _replace makes it
+    os.close(fd)
+    leftovers = [Path(made), out / ".front.csv.k2j3ab_9.tmp", out / "sub" / ".checkpoint.npz.x9yz0123.tmp"]
     for path in leftovers:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(b"half a file")
-    keep = out / "notes.tmp"
+    keep, other = out / "notes.tmp", out / ".editor-swap.tmp"  # not names linkwear's saves make
     keep.write_text("not ours")
+    other.write_text("not ours either")
     code, _, err = _run([*ELASTICITY, "--out", str(out)], capsys)
-    assert code == 0 and "removed 2 temporary file(s)" in err
-    assert not any(p.exists() for p in leftovers) and keep.exists()
+    assert code == 0 and "removed 3 temporary file(s)" in err
+    assert not any(p.exists() for p in leftovers) and keep.exists() and other.exists()
 
 
 # ---------------------------------------------------------------------------------------- content keys

@@ -22,6 +22,7 @@ import io
 import json
 import math
 import os
+import re
 import socket
 import stat
 import tempfile
@@ -727,11 +728,18 @@ def refuse_links(folder):
                 )
 
 
+_TEMPORARY = re.compile(r"\..+\.[a-z0-9_]{8}\.tmp")
+"""The name of :func:`write_bytes`'s temporary file: ``.NAME.`` + mkstemp's 8 random characters + ``.tmp``."""
+
+
 def clean_temporary(folder) -> int:
-    """Remove the ``.*.tmp`` files that a save killed midway left under ``folder``; returns how many."""
+    """Remove the temporary files (``.NAME.XXXXXXXX.tmp``) that a save killed midway left under ``folder``.
+
+    Only names that :func:`write_bytes` makes are removed (not any ``.*.tmp`` of other programs); returns how many.
+    """
     n = 0
     for path in Path(folder).rglob(".*.tmp"):
-        if path.is_file() and not path.is_symlink():
+        if _TEMPORARY.fullmatch(path.name) and path.is_file() and not path.is_symlink():
             path.unlink(missing_ok=True)
             n += 1
     return n
