@@ -721,3 +721,30 @@ def test_a_json_record_larger_than_any_linkwear_writes_is_refused_unparsed(tmp_p
         study_io.read_json(path)
     path.write_text(json.dumps({"hash": "x" * 1000}))
     assert study_io.read_json(path)["hash"] == "x" * 1000
+
+
+@pytest.mark.skipif(not Path("/proc/1/cmdline").exists(), reason="needs /proc")
+def test_without_kernel_locks_a_pid_reused_by_another_program_is_stale(tmp_path, monkeypatch):
+    def no_locks(fd, operation):
+        raise OSError(38, "Function not implemented")  # as on a file system without advisory locks
+
+    monkeypatch.setattr(study_io.fcntl, "flock", no_locks)
+    folder, notes = tmp_path / "nfs", []
+    folder.mkdir()
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])  # alive, but not linkwear
+    try:
+        (folder / study_io.LOCK).write_text(json.dumps({"pid": other.pid, "host": study_io._host()}))
+        study_io.lock_folder(folder, log=notes.append).release()
+        assert notes and f"stale lock of process {other.pid}" in notes[0]
+        # a live linkwear run is still respected
+        me = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "linkwear"])
+        try:
+            (folder / study_io.LOCK).write_text(json.dumps({"pid": me.pid, "host": study_io._host()}))
+            with pytest.raises(study_io.FolderInUseError, match=f"process {me.pid}"):
+                study_io.lock_folder(folder)
+        finally:
+            me.kill()
+            me.wait()
+    finally:
+        other.kill()
+        other.wait()

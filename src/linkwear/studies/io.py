@@ -583,13 +583,18 @@ def _host() -> str:
 
 
 def _pid_alive(pid) -> bool:
+    """Whether ``pid`` may still be the linkwear run that recorded it: alive, and (where ``/proc`` tells) a process
+    whose command line names linkwear, not another program that reused the number."""
     try:
         os.kill(int(pid), 0)
     except ProcessLookupError:
         return False
     except (PermissionError, OverflowError, ValueError):
         return True
-    return True
+    try:
+        return b"linkwear" in Path(f"/proc/{int(pid)}/cmdline").read_bytes()
+    except OSError:  # no /proc here, or not ours to read: it may be the run
+        return True
 
 
 def _lock_record(text: str):
