@@ -723,6 +723,16 @@ def test_a_json_record_larger_than_any_linkwear_writes_is_refused_unparsed(tmp_p
     assert study_io.read_json(path)["hash"] == "x" * 1000
 
 
+def _started(cmd) -> subprocess.Popen:
+    """A process that has exec'd ``cmd`` (until then, /proc shows the parent's command line)."""
+    proc = subprocess.Popen(cmd)
+    deadline = time.monotonic() + 60
+    while b"sleep(60)" not in Path(f"/proc/{proc.pid}/cmdline").read_bytes():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    return proc
+
+
 @pytest.mark.skipif(not Path("/proc/1/cmdline").exists(), reason="needs /proc")
 def test_without_kernel_locks_a_pid_reused_by_another_program_is_stale(tmp_path, monkeypatch):
     def no_locks(fd, operation):
@@ -731,13 +741,13 @@ def test_without_kernel_locks_a_pid_reused_by_another_program_is_stale(tmp_path,
     monkeypatch.setattr(study_io.fcntl, "flock", no_locks)
     folder, notes = tmp_path / "nfs", []
     folder.mkdir()
-    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])  # alive, but not linkwear
+    other = _started([sys.executable, "-c", "import time; time.sleep(60)"])  # alive, but not linkwear
     try:
         (folder / study_io.LOCK).write_text(json.dumps({"pid": other.pid, "host": study_io._host()}))
         study_io.lock_folder(folder, log=notes.append).release()
         assert notes and f"stale lock of process {other.pid}" in notes[0]
         # a live linkwear run is still respected
-        me = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", "linkwear"])
+        me = _started([sys.executable, "-c", "import time; time.sleep(60)", "linkwear"])
         try:
             (folder / study_io.LOCK).write_text(json.dumps({"pid": me.pid, "host": study_io._host()}))
             with pytest.raises(study_io.FolderInUseError, match=f"process {me.pid}"):
