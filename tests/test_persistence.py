@@ -1,6 +1,7 @@
 """Results folders are untrusted: nothing read back runs code, bad files give one line, resume is keyed by content,
 one run per folder (a lock file), and every study takes --resume and --force."""
 
+import dataclasses
 import json
 import os
 import pickle
@@ -230,15 +231,19 @@ def test_truncated_and_empty_checkpoints_are_refused_in_one_line(tmp_path, capsy
 
 def test_temporary_files_of_a_killed_save_are_removed_on_the_next_run(tmp_path, capsys):
     out = tmp_path / "el"
-    leftovers = [out / ".summary.json.k2j3.tmp", out / "sub" / ".checkpoint.npz.x9.tmp"]
+    out.mkdir()
+    fd, made = __import__("tempfile").mkstemp(dir=out, prefix=".summary.json.", suffix=".tmp")  # as _replace makes it
+    os.close(fd)
+    leftovers = [Path(made), out / ".front.csv.k2j3ab_9.tmp", out / "sub" / ".checkpoint.npz.x9yz0123.tmp"]
     for path in leftovers:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(b"half a file")
-    keep = out / "notes.tmp"
+    keep, other = out / "notes.tmp", out / ".editor-swap.tmp"  # not names linkwear's saves make
     keep.write_text("not ours")
+    other.write_text("not ours either")
     code, _, err = _run([*ELASTICITY, "--out", str(out)], capsys)
-    assert code == 0 and "removed 2 temporary file(s)" in err
-    assert not any(p.exists() for p in leftovers) and keep.exists()
+    assert code == 0 and "removed 3 temporary file(s)" in err
+    assert not any(p.exists() for p in leftovers) and keep.exists() and other.exists()
 
 
 # ---------------------------------------------------------------------------------------- content keys
@@ -380,3 +385,376 @@ def test_optimize_without_a_representative_says_why_and_what_to_change(tmp_path,
     assert "--gens" in line and "lower --floor" in line
     summary = json.loads((tmp_path / "x" / "summary.json").read_text(encoding="utf-8"))
     assert summary["representative"] is None and summary["representative_reason"] in line
+
+
+# ------------------------------------------------------------------------------- hostile results folders
+def _npz(path: Path, members: dict, compression=0):
+    """An .npz written member by member: name -> bytes of an .npy file (``compression``: a zipfile constant)."""
+    import zipfile
+
+    meta = __import__("io").BytesIO()
+    np.save(meta, np.array(json.dumps({"format": "x"})))
+    with zipfile.ZipFile(path, "w", compression=compression) as archive:
+        archive.writestr("__meta__.npy", meta.getvalue())
+        for name, data in members.items():
+            archive.writestr(name, data)
+
+
+def _npy_header(shape, descr="<f8") -> bytes:
+    buffer = __import__("io").BytesIO()
+    np.lib.format.write_array_header_1_0(buffer, {"descr": descr, "fortran_order": False, "shape": shape})
+    return buffer.getvalue()
+
+
+def test_npz_memory_and_zip_bombs_are_refused_before_anything_is_allocated(tmp_path):
+    import tracemalloc
+    import zipfile
+
+    cases = {
+        # a 7 TiB shape declared in a 200-byte member: np.load would try to allocate it
+        "huge shape": lambda p: _npz(p, {"a.npy": _npy_header((10**12,)) + b"\0" * 64}),
+        "huge 2-d shape": lambda p: _npz(p, {"a.npy": _npy_header((10**6, 10**6), "<i8")}),
+        # 40 MB of zeros deflated to a few kB: decompressed on reading
+        "zip bomb": lambda p: _npz(p, {"a.npy": _npy_header((5 * 10**6,)) + bytes(40 * 10**6)}, zipfile.ZIP_DEFLATED),
+        # a bare .npy (not an archive) with a huge shape
+        "bare npy": lambda p: p.write_bytes(_npy_header((10**12,)) + b"\0" * 64),
+        "structured": lambda p: _npz(p, {"a.npy": _npy_header((2,), [("x", "<f8")]) + bytes(16)}),
+    }
+    for kind, make in cases.items():
+        path = tmp_path / f"{kind.replace(' ', '-')}.npz"
+        make(path)
+        tracemalloc.start()
+        try:
+            with pytest.raises(study_io.ResultsFileError) as info:
+                study_io.load_arrays(path)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert path.name in str(info.value) and "--force" in str(info.value), (kind, info.value)
+        assert peak < 5 * 10**6, (kind, peak)  # nothing near the declared size was allocated
+    # a genuine file still reads back, Fortran order, text and booleans included
+    arrays = {"f": np.asfortranarray(np.arange(6.0).reshape(2, 3)), "s": np.array(["a", "bc"]), "b": np.ones(3, bool)}
+    study_io.save_arrays(tmp_path / "ok.npz", arrays, {"n": 1})
+    meta, back = study_io.load_arrays(tmp_path / "ok.npz")
+    assert meta == {"n": 1} and all(np.array_equal(back[k], v) for k, v in arrays.items())
+
+
+def test_a_seed_checkpoint_with_wrongly_shaped_objectives_is_refused_in_one_line(tmp_path):
+    config = opt.StudyConfig.quick(pop=4, gens=2, seeds=1, samples=2, settings=Settings(angles=8))
+    ckpt = tmp_path / "checkpoints"
+    opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, progress=False)
+    path = ckpt / "floor-0.85-seed-0.npz"
+    meta, arrays = study_io.load_arrays(path)
+    for name, columns in (("f0", 3), ("g0", 0), ("x0", 2)):
+        study_io.save_arrays(path, {**arrays, name: np.zeros((len(arrays[name]), columns))}, meta)
+        with pytest.raises(study_io.ResultsFileError, match="holds malformed arrays") as info:
+            opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, resume=True,
+                                 progress=False)  # fmt: skip
+        assert "floor-0.85-seed-0.npz" in str(info.value)
+
+
+def test_the_lock_file_is_never_opened_through_a_link_or_as_a_non_file(tmp_path, capsys):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    linked = tmp_path / "linked"
+    linked.mkdir()
+    (linked / study_io.LOCK).symlink_to(victim)
+    with pytest.raises(InvalidInputError, match="symbolic link"):
+        study_io.lock_folder(linked)
+    assert victim.read_text() == "precious\n" and (linked / study_io.LOCK).is_symlink()
+    odd = tmp_path / "odd"
+    (odd / study_io.LOCK).mkdir(parents=True)
+    (tmp_path / "piped").mkdir()
+    os.mkfifo(tmp_path / "piped" / study_io.LOCK)
+    for folder in (linked, odd, tmp_path / "piped"):
+        code, _, err = _run([*ELASTICITY, "--out", str(folder)], capsys)
+        assert code == 2 and study_io.LOCK in _one_line(err), err
+    assert victim.read_text() == "precious\n"
+
+
+def test_a_link_inside_out_is_refused_and_nothing_outside_is_written_or_deleted(tmp_path, capsys):
+    victim = tmp_path / "elsewhere"
+    victim.mkdir()
+    (victim / "floor-0.85-seed-0.npz").write_bytes(b"someone else's file")
+    (victim / "thesis.tex").write_text("years of work")
+    before = {p.name: p.read_bytes() for p in victim.iterdir()}
+    out = tmp_path / "opt"
+    out.mkdir()
+    (out / "checkpoints").symlink_to(victim, target_is_directory=True)
+    for extra in ([], ["--force"], ["--resume"]):
+        code, _, err = _run([*OPTIMIZE, "--out", str(out), *extra], capsys)
+        assert code == 2 and "symbolic link" in _one_line(err) and "checkpoints" in err, err
+    assert {p.name: p.read_bytes() for p in victim.iterdir()} == before
+    assert not (out / study_io.LOCK).exists()
+
+
+def test_reproduce_never_empties_a_stage_folder_through_a_link(tmp_path, monkeypatch):
+    victim = tmp_path / "home"
+    victim.mkdir()
+    (victim / "thesis.tex").write_text("years of work")
+    config = paper.RecipeConfig.quick_settings()
+    first = paper.recipe(config)[0]
+    ran = []
+    stub = dataclasses.replace(first, run=lambda c, m: ran.append(1) or [])
+    monkeypatch.setattr(paper, "recipe", lambda config: [stub])
+    out = tmp_path / "repro"
+    (out / "stages").mkdir(parents=True)
+    (out / "stages" / first.name).symlink_to(victim, target_is_directory=True)
+    with pytest.raises(study_io.ResultsFileError, match="symbolic link"):
+        paper.reproduce(out, config=config)
+    assert sorted(os.listdir(victim)) == ["thesis.tex"] and not ran
+    # a link as an item of a stage folder (the library's own _prepare): the link goes, never what it points to
+    (out / "stages" / first.name).unlink()
+    ctx = paper.Context(out=out, config=config, executor=None, resume=False, log=None)
+    ctx.dir(first.name).mkdir(parents=True)
+    (ctx.dir(first.name) / "figures").symlink_to(victim, target_is_directory=True)
+    (ctx.dir(first.name) / "notes").symlink_to(victim / "thesis.tex")
+    paper._prepare(ctx, first, "x")
+    assert sorted(os.listdir(ctx.dir(first.name))) == ["started.json"]
+    assert (victim / "thesis.tex").read_text() == "years of work"
+
+
+def test_a_stage_result_names_only_built_in_mechanisms(tmp_path, jansen):
+    path = tmp_path / "result.npz"
+    study_io.save_objects(path, {"m": jansen})
+    assert study_io.load_objects(path)["m"] is jansen
+    elsewhere = tmp_path / "elsewhere.toml"
+    elsewhere.write_text(load_mechanism_text("jansen"), encoding="utf-8")
+    for name in (str(elsewhere), "../../elsewhere.toml", ["jansen"]):
+        tree, arrays = study_io.to_data({"m": jansen})
+        tree["items"][0][1]["name"] = name
+        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                            "tree": tree})  # fmt: skip
+        with pytest.raises(study_io.ResultsFileError, match="unknown built-in mechanism"):
+            study_io.load_objects(path)
+
+
+def _stub_recipe(monkeypatch, summary: dict) -> list:
+    """Replace the recipe by one stage that writes ``summary`` as summary.json; returns the list of its runs."""
+    first = paper.recipe(paper.RecipeConfig.quick_settings())[0]
+    ran = []
+
+    def run(ctx, mode):
+        ran.append(1)
+        study_io.write_json(ctx.out / "summary.json", summary)
+        return [ctx.out / "summary.json"]
+
+    stub = dataclasses.replace(first, name="report", run=run, deps=())
+    monkeypatch.setattr(paper, "recipe", lambda config: [stub])
+    return ran
+
+
+SUMMARY = {"claims": [], "verdict_counts": {"reproduced": 0},
+           "timing": {"compute_s": 1.0, "this_invocation_wall_s": 1.0}}  # fmt: skip
+
+
+def test_a_stage_output_edited_after_it_finished_is_redone_not_trusted(tmp_path, monkeypatch, capsys):
+    ran = _stub_recipe(monkeypatch, SUMMARY)
+    out = tmp_path / "repro"
+    argv = ["reproduce", "--quick", "--out", str(out)]
+    assert main(argv) == 0 and len(ran) == 1
+    assert main([*argv, "--resume"]) == 0 and len(ran) == 1  # unchanged: skipped
+    (out / "summary.json").write_text('{"claims": "edited by hand"}')
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 0 and len(ran) == 2  # edited: redone, not read back
+    assert json.loads((out / "summary.json").read_text()) == SUMMARY
+    # a marker naming an output outside the folder is not a marker
+    marker = out / "stages" / "report" / "done.json"
+    record = json.loads(marker.read_text())
+    for outputs in (["/etc/hostname"], ["../../elsewhere"]):
+        marker.write_text(json.dumps({**record, "outputs": outputs}))
+        code, _, err = _run([*argv, "--resume"], capsys)
+        assert code == 2 and "done.json" in _one_line(err) and "not a linkwear stage marker" in err
+
+
+def test_a_forged_summary_with_a_matching_marker_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "repro"
+    argv = ["reproduce", "--quick", "--out", str(out)]
+    for forged in ({"claims": []}, {**SUMMARY, "timing": {"compute_s": "1"}}, {**SUMMARY, "verdict_counts": [1]}):
+        shutil.rmtree(out, ignore_errors=True)
+        _stub_recipe(monkeypatch, forged)
+        code, _, err = _run(argv, capsys)
+        assert code == 2 and "summary.json" in _one_line(err) and "not a linkwear reproduce summary" in err, err
+
+
+def test_stored_blocks_missing_a_field_or_misshapen_are_refused(tmp_path):
+    jansen = load_mechanism("jansen")
+    lengths, ckpt, settings = np.stack([jansen.default_lengths()] * 3), tmp_path / "blocks.npz", Settings(angles=16)
+    whole = sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+    meta, arrays = study_io.load_arrays(ckpt)
+    again = sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+    assert all(np.array_equal(again[k], whole[k], equal_nan=True) for k in whole)
+    n = len(lengths)
+    for field, change in (("wear_total_mean", None), ("wear_mean", np.zeros((n, 99))), ("margin", np.zeros((n, 2)))):
+        fields = [f for f in meta["fields"] if change is not None or f != field]
+        changed = {k: v for k, v in arrays.items() if change is not None or k != f"b0_{field}"}
+        if change is not None:
+            changed[f"b0_{field}"] = change
+        study_io.save_arrays(ckpt, changed, {**meta, "fields": fields})
+        with pytest.raises(study_io.ResultsFileError, match="malformed blocks"):
+            sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+
+
+def test_the_resume_key_covers_what_changes_numbers_and_nothing_else(tmp_path, monkeypatch):
+    parse, jansen = build_parser().parse_args, load_mechanism("jansen")
+    design = tmp_path / "design.toml"
+    design.write_text("b = 41.5\n")
+    tolerance = [*TOLERANCE[:4], str(design), *TOLERANCE[5:]]
+
+    def key(argv, files=()):
+        return study_io.command_inputs(vars(parse([*argv, "--out", "A"])), mechanism=jansen, files=files)
+
+    for argv in (OPTIMIZE, SOBOL, tolerance):
+        files = [str(design)] if argv is tolerance else []
+        base = key(argv, files)
+        for where in (["--workers", "2", "--chunk-size", "3", "--resume"], ["--scheduler", "tcp://127.0.0.1:1"],
+                      ["--force", "--chunk-size", "1"]):  # fmt: skip
+            assert key([*argv, *where], files) == base, where
+        for option, value in (("--angles", "9"), ("--speed", "2"), ("--load", "30"), ("--seed", "3")):
+            phrase = study_io.describe_difference(base, key([*argv, option, value], files))
+            assert phrase and f"settings.{option[2:]}" in phrase, (argv[0], option, phrase)
+        with monkeypatch.context() as m:
+            m.setattr(study_io, "__version__", "0.0.0")
+            assert "this is linkwear 0.0.0" in study_io.describe_difference(base, key(argv, files))
+    before = key(tolerance, [str(design)])
+    design.write_text("b = 41.6\n")
+    assert "the input file" in study_io.describe_difference(before, key(tolerance, [str(design)]))
+
+
+def test_a_lock_of_a_live_process_that_holds_no_lock_is_stale(tmp_path):
+    # PID 1 is alive but is not a linkwear run holding the lock (the kernel lock decides, not the PID): taken over
+    folder, notes = tmp_path / "f", []
+    folder.mkdir()
+    for text in (json.dumps({"pid": 1, "host": study_io._host(), "command": "linkwear optimize"}), "\x00garbage{["):
+        (folder / study_io.LOCK).write_text(text)
+        lock = study_io.lock_folder(folder, log=notes.append)
+        assert json.loads((folder / study_io.LOCK).read_text())["pid"] == os.getpid()
+        lock.release()
+        assert not (folder / study_io.LOCK).exists()
+    assert len(notes) == 1 and "took over the stale lock of process 1" in notes[0]
+
+
+def test_an_out_folder_that_cannot_be_created_is_refused_in_one_line(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    for out in (tmp_path / "file" / "sub", Path("/proc/linkwear-test/x")):
+        code, _, err = _run([*ELASTICITY, "--out", str(out)], capsys)
+        assert code == 2 and "cannot be created" in _one_line(err) and str(out) in err, err
+
+
+def test_stage_results_never_rebuild_mechanism_parts_or_imported_classes(tmp_path, jansen):
+    path = tmp_path / "result.npz"
+    settings = Settings(angles=12)
+    tree, arrays = study_io.to_data(settings)
+    fields = {"name": "x", "point": "P", "bodies": {"$type": "tuple", "items": []}}
+    crafted = {  # a description's part (never parsed, so never checked), and classes only imported by the module
+        "linkwear.mechanism:Pin": fields,
+        "linkwear.evaluate:Mechanism": {f.name: None for f in dataclasses.fields(type(jansen))},
+        "linkwear.studies.sensitivity:Executor": {f.name: None for f in dataclasses.fields(execution.Executor)},
+    }
+    for cls, values in crafted.items():
+        tree = {"$type": "dataclass", "class": cls, "fields": values}
+        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                            "tree": tree})  # fmt: skip
+        with pytest.raises(study_io.ResultsFileError, match="holds"):
+            study_io.load_objects(path)
+    with pytest.raises(TypeError, match="only a built-in mechanism"):
+        study_io.to_data(load_mechanism(str(_leg(tmp_path))))
+    study_io.save_objects(path, settings)
+    assert study_io.load_objects(path) == settings
+
+
+def test_stage_result_fields_of_the_wrong_type_are_refused(tmp_path, jansen):
+    ev = evaluate(jansen, jansen.default_lengths(), assembly="paper", settings=Settings(angles=12, method="dense"))
+    path = tmp_path / "result.npz"
+    listed = {"$type": "list", "items": [1.0]}
+    for where, wrong in ((("settings", "angles"), "12"), (("lengths",), "not an array"), (("settings",), 5),
+                         (("assembly",), 3.0), (("mechanism",), None), (("pos",), listed)):  # fmt: skip
+        tree, arrays = study_io.to_data(ev)
+        node = tree
+        for name in where[:-1]:
+            node = node["fields"][name]
+        node["fields"][where[-1]] = wrong
+        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                            "tree": tree})  # fmt: skip
+        with pytest.raises(study_io.ResultsFileError, match=f"{where[-1]} that is a") as info:
+            study_io.load_objects(path)
+        assert "\n" not in str(info.value) and "result.npz" in str(info.value)
+    tree, arrays = study_io.to_data(ev)
+    tree["fields"]["pos"] = None  # None where the annotation allows it
+    study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
+                                        "tree": tree})  # fmt: skip
+    assert study_io.load_objects(path).pos is None
+
+
+
+def test_a_fifo_in_place_of_a_json_record_is_refused_not_waited_on(tmp_path):
+    out = tmp_path / "fifo"
+    out.mkdir()
+    os.mkfifo(out / study_io.RUN)
+    cmd = [sys.executable, "-m", "linkwear.cli", *ELASTICITY, "--out", str(out), "--resume"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)  # a plain read of a FIFO never returns
+    assert proc.returncode == 2 and "run.json" in _one_line(proc.stderr) and "not a regular file" in proc.stderr
+
+
+def test_fingerprints_of_large_files_are_computed_in_chunks(tmp_path):
+    import hashlib
+    import tracemalloc
+
+    big = tmp_path / "big.bin"
+    with open(big, "wb") as fh:
+        fh.truncate(64 * 2**20)  # a 64 MiB output named in a marker, or a design file
+    tracemalloc.start()
+    try:
+        digest = study_io.file_fingerprint(big)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert digest == hashlib.sha256(bytes(64 * 2**20)).hexdigest()
+    assert peak < 4 * 2**20, peak
+
+
+def test_a_json_record_larger_than_any_linkwear_writes_is_refused_unparsed(tmp_path, monkeypatch):
+    monkeypatch.setattr(study_io, "JSON_LIMIT", 2**20, raising=False)
+    path = tmp_path / "done.json"
+    path.write_text("[" + "0," * 2**20 + "0]")  # valid JSON: parsed, a million ints (in a real attack, billions)
+    with pytest.raises(study_io.ResultsFileError, match="larger than any linkwear record"):
+        study_io.read_json(path)
+    path.write_text(json.dumps({"hash": "x" * 1000}))
+    assert study_io.read_json(path)["hash"] == "x" * 1000
+
+
+def _started(cmd) -> subprocess.Popen:
+    """A process that has exec'd ``cmd`` (until then, /proc shows the parent's command line)."""
+    proc = subprocess.Popen(cmd)
+    deadline = time.monotonic() + 60
+    while b"sleep(60)" not in Path(f"/proc/{proc.pid}/cmdline").read_bytes():
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    return proc
+
+
+@pytest.mark.skipif(not Path("/proc/1/cmdline").exists(), reason="needs /proc")
+def test_without_kernel_locks_a_pid_reused_by_another_program_is_stale(tmp_path, monkeypatch):
+    def no_locks(fd, operation):
+        raise OSError(38, "Function not implemented")  # as on a file system without advisory locks
+
+    monkeypatch.setattr(study_io.fcntl, "flock", no_locks)
+    folder, notes = tmp_path / "nfs", []
+    folder.mkdir()
+    other = _started([sys.executable, "-c", "import time; time.sleep(60)"])  # alive, but not linkwear
+    try:
+        (folder / study_io.LOCK).write_text(json.dumps({"pid": other.pid, "host": study_io._host()}))
+        study_io.lock_folder(folder, log=notes.append).release()
+        assert notes and f"stale lock of process {other.pid}" in notes[0]
+        # a live linkwear run is still respected
+        me = _started([sys.executable, "-c", "import time; time.sleep(60)", "linkwear"])
+        try:
+            (folder / study_io.LOCK).write_text(json.dumps({"pid": me.pid, "host": study_io._host()}))
+            with pytest.raises(study_io.FolderInUseError, match=f"process {me.pid}"):
+                study_io.lock_folder(folder)
+        finally:
+            me.kill()
+            me.wait()
+    finally:
+        other.kill()
+        other.wait()

@@ -6,9 +6,10 @@ Nothing here executes what it reads: checkpoints and stage results are JSON and 
 other settings) is refused with one line saying what is wrong and how to start fresh (:class:`ResultsFileError`).
 
 :func:`run_folder` guards one study's output folder: a lock file recording PID and host (a second live run is
-refused; a stale lock is taken over with a notice), removal of the temporary files of a killed save, a notice
-about old pickle files (never read), and ``run.json``, the content-keyed record of every input of the run that a
-``--resume`` must match.
+refused; a stale lock is taken over with a notice; the lock file is never opened through a symbolic link), the
+refusal of a folder that holds a symbolic link (writes and deletions never leave it), removal of the temporary
+files of a killed save, a notice about old pickle files (never read), and ``run.json``, the content-keyed record
+of every input of the run that a ``--resume`` must match.
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ import io
 import json
 import math
 import os
+import re
 import socket
+import stat
 import tempfile
 import zipfile
 from contextlib import contextmanager
@@ -144,15 +147,35 @@ def read_json(path, *, what: str = "linkwear file"):
     """
     path = Path(path)
     try:
-        data = path.read_bytes()
+        data = _read_regular(path)
     except OSError as exc:
         _refuse(path, f"cannot be read as a {what} ({exc.strerror or exc})")
+    if data is None:
+        _refuse(path, f"is not a regular file, not a {what}")
     if not data.strip():
         _refuse(path, f"is empty, not a {what}")
     try:
         return json.loads(data.decode("utf-8"), parse_constant=_no_constant)
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         _refuse(path, f"is not a {what} (not JSON: {type(exc).__name__})")
+
+
+JSON_LIMIT = 64 * 2**20
+"""The largest JSON record linkwear reads back [bytes]: its own are far smaller, and parsing a large one costs
+many times its size in memory."""
+
+
+def _read_regular(path: Path) -> bytes | None:
+    """The bytes of ``path``, or None when it is not a regular file (a FIFO would block a plain read forever)."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    with os.fdopen(fd, "rb") as fh:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            return None
+        if info.st_size > JSON_LIMIT:
+            _refuse(path, f"is larger than any linkwear record ({info.st_size / 2**20:.0f} MiB > "
+                          f"{JSON_LIMIT / 2**20:.0f} MiB)")  # fmt: skip
+        return fh.read()
 
 
 def _no_constant(name):
@@ -188,20 +211,37 @@ def save_arrays(path, arrays: dict, meta: dict):
 
 
 def load_arrays(path, *, what: str = "linkwear checkpoint") -> tuple:
-    """``(meta, arrays)`` of a :func:`save_arrays` file, loaded with ``allow_pickle=False``.
+    """``(meta, arrays)`` of a :func:`save_arrays` file, read with ``allow_pickle=False``.
+
+    Every member is checked before it is read: stored uncompressed (as :func:`save_arrays` writes them), a plain
+    ``.npy`` array of numbers, booleans or text whose header declares no more bytes than the member holds. So a
+    file never needs more memory than its size on disk (no zip bomb, no huge shape in a small file).
 
     Raises ResultsFileError (one line) for anything that is not such a file: a pickle, garbage, an empty or a
-    truncated file, an archive without the metadata record.
+    truncated file, an archive without the metadata record, a compressed or oversized member.
     """
     path = Path(path)
     try:
-        if path.stat().st_size == 0:
+        size = path.stat().st_size
+        if size == 0:
             _refuse(path, f"is empty, not a {what}")
-        with np.load(path, allow_pickle=False) as archive:
-            if not hasattr(archive, "files") or _META not in archive.files:
-                _refuse(path, f"is not a {what} (no metadata record)")
-            arrays = {name: archive[name] for name in archive.files if name != _META}
-            meta = json.loads(str(archive[_META][()]), parse_constant=_no_constant)
+        with open(path, "rb") as fh:
+            if fh.read(4) != b"PK\x03\x04":
+                _refuse(path, f"is not a {what} (not an .npz archive)")
+        arrays = {}
+        with zipfile.ZipFile(path) as archive:
+            for info in archive.infolist():
+                name = info.filename.removesuffix(".npy")
+                if name == info.filename or name in arrays:
+                    _refuse(path, f"is not a {what} (a member {info.filename!r} that is not one .npy array)")
+                if info.compress_type != zipfile.ZIP_STORED or info.file_size > size:
+                    _refuse(path, f"is not a {what} (its member {info.filename!r} is compressed or larger than the "
+                                  "file)")  # fmt: skip
+                with archive.open(info) as member:
+                    arrays[name] = _read_member(member, info, path, what)
+        if _META not in arrays:
+            _refuse(path, f"is not a {what} (no metadata record)")
+        meta = json.loads(str(arrays.pop(_META)[()]), parse_constant=_no_constant)
     except ResultsFileError:
         raise
     except (OSError, ValueError, EOFError, KeyError, TypeError, zipfile.BadZipFile, RecursionError) as exc:
@@ -209,6 +249,22 @@ def load_arrays(path, *, what: str = "linkwear checkpoint") -> tuple:
     if not isinstance(meta, dict):
         _refuse(path, f"is not a {what} (its metadata is not an object)")
     return meta, arrays
+
+
+def _read_member(member, info, path, what) -> np.ndarray:
+    """One ``.npy`` member, after checking that its header asks for no more than the member holds."""
+    fmt = np.lib.format
+    version = fmt.read_magic(member)
+    if version not in ((1, 0), (2, 0)):
+        _refuse(path, f"is not a {what} (its member {info.filename!r} is .npy version {version})")
+    header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+    shape, _, dtype = header(member)
+    if dtype.hasobject or dtype.kind not in "biufcSU":
+        _refuse(path, f"is not a {what} (its member {info.filename!r} holds {dtype} values, not data)")
+    if math.prod(shape) * dtype.itemsize > info.file_size:
+        _refuse(path, f"is not a {what} (its member {info.filename!r} declares more data than it holds)")
+    member.seek(0)
+    return fmt.read_array(member, allow_pickle=False)
 
 
 # ------------------------------------------------------------------------------- objects as plain data
@@ -258,10 +314,11 @@ def to_data(obj) -> tuple:
             cls = type(value)
             if cls.__module__ not in _MODULES:
                 raise TypeError(f"cannot store a {cls.__qualname__} as data")
-            if cls.__module__ == "linkwear.mechanism" and cls.__name__ == "Mechanism":
-                path = str(value.path)
-                if path.startswith("<built-in ") and path.endswith(">"):
+            if cls.__module__ == _NOT_REBUILT:
+                path = str(getattr(value, "path", ""))
+                if cls.__name__ == "Mechanism" and path.startswith("<built-in ") and path.endswith(">"):
                     return {_TAG: "builtin_mechanism", "name": path[len("<built-in ") : -1]}
+                raise TypeError(f"cannot store a {cls.__qualname__} as data (only a built-in mechanism, by name)")
             fields = {f.name: enc(getattr(value, f.name)) for f in dataclasses.fields(value)}
             return {_TAG: "dataclass", "class": f"{cls.__module__}:{cls.__qualname__}", "fields": fields}
         raise TypeError(f"cannot store a {type(value).__name__} as data")
@@ -275,7 +332,7 @@ class _Malformed(Exception):
 
 def from_data(tree, arrays: dict):
     """The object :func:`to_data` stored; _Malformed when the tree is not such a record."""
-    from ..mechanism import load_mechanism
+    from ..mechanism import builtin_names, load_mechanism
 
     def dec(value):
         if value is None or isinstance(value, (bool, str, int, float)):
@@ -294,8 +351,10 @@ def from_data(tree, arrays: dict):
             return {"list": list, "tuple": tuple, "frozenset": frozenset}[tag](items)
         if tag == "dict":
             return {_key(dec(k)): dec(v) for k, v in (_pair(p) for p in _items(value))}
-        if tag == "builtin_mechanism":
-            return load_mechanism(str(value.get("name")))
+        if tag == "builtin_mechanism":  # only a built-in's name: never a path to a description elsewhere
+            if value.get("name") not in builtin_names():
+                raise _Malformed(f"an unknown built-in mechanism {value.get('name')!r}")
+            return load_mechanism(value["name"])
         if tag == "dataclass":
             cls = _dataclass(value.get("class"))
             fields = value.get("fields")
@@ -304,7 +363,7 @@ def from_data(tree, arrays: dict):
             known = {f.name: f for f in dataclasses.fields(cls)}
             if set(fields) != set(known):
                 raise _Malformed(f"other fields of {cls.__qualname__}")
-            args = {k: dec(v) for k, v in fields.items()}
+            args = {k: _typed(cls, known[k], dec(v)) for k, v in fields.items()}
             obj = object.__new__(cls)
             for k, v in args.items():
                 object.__setattr__(obj, k, v)
@@ -315,6 +374,29 @@ def from_data(tree, arrays: dict):
         return dec(tree)
     except (KeyError, TypeError, ValueError, RecursionError, LookupError) as exc:
         raise _Malformed(str(exc)) from None
+
+
+_TYPES = {"str": str, "int": int, "float": (int, float), "bool": bool, "tuple": tuple, "list": list, "dict": dict,
+          "frozenset": frozenset, "None": type(None), "np.ndarray": np.ndarray}  # fmt: skip
+"""The annotations :func:`_typed` checks, and the values each admits."""
+
+
+def _typed(cls, field, value):
+    """``value`` if it has the type that ``field``'s annotation names; _Malformed otherwise.
+
+    Checked: the built-in types, ndarray and the dataclasses of the class's module, alone or in a union with None;
+    a field annotated otherwise (``object``, a generic) takes any value.
+    """
+    allowed = []
+    for name in str(field.type).split("|"):
+        name = name.strip().split("[")[0]
+        kind = _TYPES.get(name) or getattr(importlib.import_module(cls.__module__), name, None)
+        if not isinstance(kind, (type, tuple)) or kind is object:
+            return value
+        allowed.append(kind)
+    if not any(isinstance(value, kind) for kind in allowed):
+        raise _Malformed(f"a {cls.__qualname__}.{field.name} that is a {type(value).__name__}, not {field.type}")
+    return value
 
 
 def _bad(what):
@@ -342,14 +424,19 @@ def _key(key):
     return key
 
 
+_NOT_REBUILT = "linkwear.mechanism"
+"""Mechanism descriptions are never rebuilt from stored fields (they feed generated kernels): built-ins by name."""
+
+
 def _dataclass(name):
     if not isinstance(name, str) or ":" not in name:
         raise _Malformed("a dataclass without a class name")
     module, qualname = name.split(":", 1)
-    if module not in _MODULES or "." in qualname:
+    if module not in _MODULES or module == _NOT_REBUILT or "." in qualname:
         raise _Malformed(f"a class outside linkwear's data classes ({name!r})")
     cls = getattr(importlib.import_module(module), qualname, None)
-    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+    # defined in that module itself: not a name it imports (linkwear.evaluate's Mechanism, an Executor)
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)) or cls.__module__ != module:
         raise _Malformed(f"an unknown class {name!r}")
     return cls
 
@@ -410,8 +497,9 @@ def mechanism_fingerprint(mech) -> str:
 
 
 def file_fingerprint(path) -> str:
-    """SHA-256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    """SHA-256 of a file's bytes (read in chunks: a large file needs no more memory than a small one)."""
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
 
 
 def mechanism_record(mech) -> dict:
@@ -420,6 +508,14 @@ def mechanism_record(mech) -> dict:
     ``source`` (the file path) only names the file in messages: a key is compared by content, not by name.
     """
     return {"name": mech.name, "sha256": mechanism_fingerprint(mech), "source": str(mech.path)}
+
+
+def content_key(mechanism=None, **parts) -> dict:
+    """A content key, JSON-ready: linkwear's version, the mechanism's :func:`mechanism_record` (if given), ``parts``."""
+    record = {"linkwear": __version__}
+    if mechanism is not None:
+        record["mechanism"] = mechanism_record(mechanism)
+    return plain({**record, **parts})
 
 
 def difference(stored, current, path=()) -> tuple | None:
@@ -487,13 +583,18 @@ def _host() -> str:
 
 
 def _pid_alive(pid) -> bool:
+    """Whether ``pid`` may still be the linkwear run that recorded it: alive, and (where ``/proc`` tells) a process
+    whose command line names linkwear, not another program that reused the number."""
     try:
         os.kill(int(pid), 0)
     except ProcessLookupError:
         return False
     except (PermissionError, OverflowError, ValueError):
         return True
-    return True
+    try:
+        return b"linkwear" in Path(f"/proc/{int(pid)}/cmdline").read_bytes()
+    except OSError:  # no /proc here, or not ours to read: it may be the run
+        return True
 
 
 def _lock_record(text: str):
@@ -506,7 +607,6 @@ def _lock_record(text: str):
 
 class FolderInUseError(InvalidInputError):
     """Another live linkwear run holds the output folder."""
-
 
 
 class Lock:
@@ -559,7 +659,7 @@ def lock_folder(folder, *, command: str = "linkwear", log=None) -> Lock:
     record = {"pid": os.getpid(), "host": _host(), "command": command,
               "started_at": datetime.now(UTC).isoformat(timespec="seconds")}  # fmt: skip
     for _ in range(20):
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, _MODE)
+        fd = _open_lock(path)
         try:
             locked = False
             if fcntl is not None:
@@ -594,6 +694,21 @@ def lock_folder(folder, *, command: str = "linkwear", log=None) -> Lock:
     raise _in_use(folder, None, path)
 
 
+def _open_lock(path: Path) -> int:
+    """Open (or create) the lock file, never through a symbolic link, and only if it is a regular file."""
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0), _MODE)
+    except OSError as exc:
+        kind = "a symbolic link" if path.is_symlink() else exc.strerror or type(exc).__name__
+        raise InvalidInputError(f"The lock file {str(path)!r} cannot be used ({kind}); linkwear writes it only as a "
+                                "regular file of its own; remove it or give another --out.") from None  # fmt: skip
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise InvalidInputError(f"The lock file {str(path)!r} cannot be used (not a regular file); remove it or give "
+                                "another --out.")  # fmt: skip
+    return fd
+
+
 def _read_fd(fd: int) -> str:
     try:
         return os.pread(fd, 65536, 0).decode("utf-8", "replace")
@@ -601,11 +716,35 @@ def _read_fd(fd: int) -> str:
         return ""
 
 
+def refuse_links(folder):
+    """Refuse (ResultsFileError, one line) a results folder that holds a symbolic link anywhere inside it.
+
+    linkwear writes, replaces and deletes files only inside its output folder; a link inside it (to a folder or a
+    file elsewhere) would carry those writes and deletions out of it, so such a folder is not used at all. The
+    folder itself may be a link (the user named it).
+    """
+    for root, dirs, files in os.walk(folder):
+        for name in dirs + files:
+            path = Path(root) / name
+            if path.is_symlink():
+                raise ResultsFileError(
+                    f"The folder {str(folder)!r} holds a symbolic link {str(path)!r} (to {os.readlink(path)!r}); "
+                    "linkwear never writes or deletes through a link; remove it or give another --out."
+                )
+
+
+_TEMPORARY = re.compile(r"\..+\.[a-z0-9_]{8}\.tmp")
+"""The name of :func:`write_bytes`'s temporary file: ``.NAME.`` + mkstemp's 8 random characters + ``.tmp``."""
+
+
 def clean_temporary(folder) -> int:
-    """Remove the ``.*.tmp`` files that a save killed midway left under ``folder``; returns how many."""
+    """Remove the temporary files (``.NAME.XXXXXXXX.tmp``) that a save killed midway left under ``folder``.
+
+    Only names that :func:`write_bytes` makes are removed (not any ``.*.tmp`` of other programs); returns how many.
+    """
     n = 0
     for path in Path(folder).rglob(".*.tmp"):
-        if path.is_file() and not path.is_symlink():
+        if _TEMPORARY.fullmatch(path.name) and path.is_file() and not path.is_symlink():
             path.unlink(missing_ok=True)
             n += 1
     return n
@@ -616,7 +755,7 @@ def old_pickles(folder) -> list:
     return sorted(p for p in Path(folder).rglob("*.pkl") if p.is_file())
 
 
-def _check_run_record(path: Path, command: str, inputs: dict) -> dict:
+def _check_run_record(path: Path, command: str) -> dict:
     record = read_json_object(path, what="linkwear run record", keys=("format", "command", "inputs"))
     if record["format"] != RUN_FORMAT:
         _refuse(path, "is not a linkwear run record")
@@ -649,10 +788,15 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise InvalidInputError(f"The '--out' option must name a folder; {str(folder)!r} is a file.")
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise InvalidInputError(f"The '--out' folder {str(folder)!r} cannot be created ({why}).") from None
     say = log or (lambda message: None)
     lock = lock_folder(folder, command=f"linkwear {command}", log=say)
     try:
+        refuse_links(folder)
         removed = clean_temporary(folder)
         if removed:
             say(f"removed {removed} temporary file(s) that an interrupted save left in {str(folder)!r}")
@@ -663,7 +807,7 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
         key = {"format": RUN_FORMAT, "command": command, "inputs": plain(inputs)}
         path = folder / RUN
         if resume and path.exists():
-            stored = _check_run_record(path, command, key["inputs"])
+            stored = _check_run_record(path, command)
             change = describe_difference(stored["inputs"], key["inputs"], written="this folder's run was started")
             if change is not None:
                 raise ResultsFileError(f"Cannot resume in {str(folder)!r}: {change}; {FRESH}.")
@@ -699,10 +843,7 @@ def command_inputs(options: dict, *, mechanism=None, files=()) -> dict:
     files : iterable of str, option values that may name input files (e.g. ``--design`` items); those that
         name an existing file (also ``FILE:ROW``) are keyed by the file's content
     """
-    record = {"linkwear": __version__}
-    if mechanism is not None:
-        record["mechanism"] = mechanism_record(mechanism)
-    record["settings"] = {k: v for k, v in sorted(options.items()) if k not in _NOT_INPUTS and k != "mechanism"}
+    settings = {k: v for k, v in sorted(options.items()) if k not in _NOT_INPUTS and k != "mechanism"}
     digests = {}
     for item in files:
         item = str(item)
@@ -714,5 +855,4 @@ def command_inputs(options: dict, *, mechanism=None, files=()) -> dict:
                     break
             except OSError:
                 continue
-    record["files"] = digests
-    return plain(record)
+    return content_key(mechanism, settings=settings, files=digests)

@@ -538,7 +538,7 @@ def _caller_random_state():
         random.setstate(py_state)
 
 
-def _new_state(problem, initial, seed, gens, fingerprint) -> dict:
+def _new_state(problem, initial, seed, gens) -> dict:
     algorithm = NSGA2(
         pop_size=len(initial),
         sampling=initial,
@@ -548,7 +548,6 @@ def _new_state(problem, initial, seed, gens, fingerprint) -> dict:
     )
     algorithm.setup(problem, termination=("n_gen", gens), seed=int(seed), verbose=False)
     return {
-        "fingerprint": fingerprint,
         "algorithm": algorithm,
         "history": [],
         "np_random": np.random.RandomState(int(seed)).get_state(),
@@ -613,7 +612,9 @@ def read_checkpoint(path, key: dict, kind: str = SEED_FORMAT) -> tuple | None:
     return meta, arrays
 
 
-def _seed_calls(path, meta, arrays) -> list:
+def _seed_calls(path, meta, arrays, problem) -> list:
+    """The stored evaluations ``(X, F, G)`` of a checkpoint, each checked against the problem's shape."""
+    columns = (problem.n_var, problem.n_obj, problem.n_ieq_constr)
     calls = []
     n = meta.get("calls")
     if not isinstance(n, int) or n < 0:
@@ -624,7 +625,8 @@ def _seed_calls(path, meta, arrays) -> list:
         except KeyError:
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (evaluation {i + 1} of {n} is "
                                       f"missing); {io.FRESH}.") from None  # fmt: skip
-        if any(v.dtype != np.float64 or v.ndim != 2 for v in call) or len({len(v) for v in call}) != 1:
+        shapes_ok = all(v.ndim == 2 and v.shape[1] == n for v, n in zip(call, columns, strict=True))
+        if not shapes_ok or any(v.dtype != np.float64 for v in call) or len({len(v) for v in call}) != 1:
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed arrays; {io.FRESH}.")
         calls.append(call)
     return calls
@@ -668,9 +670,9 @@ def run_seed(
     """
     key = io.plain(fingerprint or {})
     found = read_checkpoint(checkpoint, key) if resume else None
-    calls = _seed_calls(checkpoint, *found) if found is not None else []
+    calls = _seed_calls(checkpoint, *found, problem) if found is not None else []
     replayed = found[0].get("generations", 0) if found is not None else 0
-    state = _new_state(problem, initial, seed, gens, key)
+    state = _new_state(problem, initial, seed, gens)
     tape = _Tape(calls, checkpoint)
     problem.tape = tape
     bar = _bar(gens, label, min(int(replayed), gens) if isinstance(replayed, int) else 0)
@@ -691,7 +693,8 @@ def run_seed(
             f"The checkpoint {str(checkpoint)!r} holds more evaluations than this run makes; {io.FRESH}."
         )
     result = _finished(state, seed)
-    if checkpoint is not None and not (found is not None and found[0].get("done") is True):
+    unchanged = found is not None and found[0].get("done") is True and len(tape.calls) == len(calls)
+    if checkpoint is not None and not unchanged:
         _save_seed(checkpoint, key, tape, state, done=True)
     return result
 
@@ -1223,7 +1226,7 @@ def _context(space, baseline, config, mode, executor, seeds, checkpoint_dir, res
         seeds=tuple(seeds["runs"]),
         checkpoint_dir=directory,
         resume=resume,
-        fingerprint={"linkwear": __version__, "mechanism": io.mechanism_record(space.mechanism), "settings": record},
+        fingerprint=io.content_key(space.mechanism, settings=record),
         progress=progress,
         log=log or (lambda message: None),
     )
