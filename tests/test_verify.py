@@ -340,8 +340,8 @@ def test_missing_exudyn_message(capsys, monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "exudyn", None)  # makes `import exudyn` raise ImportError
     code, out, err = run(capsys, "--out", str(tmp_path / "f.png"))
     assert code == 2 and out == ""
-    assert len(err.strip().splitlines()) == 1 and "pip install 'linkwear[verify]'" in err
-    with pytest.raises(MissingDependencyError, match=r"linkwear\[verify\]"):
+    assert len(err.strip().splitlines()) == 1 and "pip install 'exudyn==1.13.6'" in err and "'.[verify]'" in err
+    with pytest.raises(MissingDependencyError, match=r"pip install '\.\[verify\]'"):
         verify("jansen")
 
 

@@ -345,7 +345,10 @@ def connect(address: str, *, timeout: float = CONNECT_TIMEOUT, worker_timeout: f
     try:
         from distributed import Client
     except ImportError:  # pragma: no cover - without the dask extra
-        raise InvalidInputError("The dask backend needs the 'dask' extra: pip install 'linkwear[dask]'.") from None
+        raise InvalidInputError(
+            "The dask backend needs the 'dask' extra: pip install 'dask[distributed]>=2024.1' "
+            "(in a clone of linkwear: pip install '.[dask]')."
+        ) from None
     _probe(address, timeout)
     try:
         client = Client(address, timeout=f"{timeout}s", set_as_default=False)

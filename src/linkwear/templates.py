@@ -1,8 +1,9 @@
 """Starting points for a new mechanism description (``linkwear new-mechanism``): commented template files.
 
-The ``fourbar`` template is the worked example of ``docs/mechanism-format.md`` and ``examples/fourbar_leg.toml``
-(a test keeps the three identical). Every other template is a copy of a built-in description, by its name
-(``jansen``, ...); the built-in ``fourbar`` is a different four-bar, so its name here means the worked example.
+The ``fourbar_leg`` template (the default) is the worked example of ``docs/mechanism-format.md`` and
+``examples/fourbar_leg.toml`` (a test keeps the three identical). Every other template is a copy of a built-in
+description, by its name (``jansen``, ``fourbar``, ...); the built-in ``fourbar`` is a different four-bar from the
+worked example, which is why the worked example's template has its own name.
 Templates live here, not in ``linkwear/mechanisms/``, because every ``*.toml`` file there is a built-in.
 """
 
@@ -12,7 +13,7 @@ from importlib import resources
 
 from .mechanism import builtin_names
 
-DEFAULT_TEMPLATE = "fourbar"
+DEFAULT_TEMPLATE = "fourbar_leg"
 
 FOURBAR = r"""# A crank-rocker four-bar leg with a coupler-triangle foot: a small, complete linkwear description.
 # Format reference: docs/mechanism-format.md (in the linkwear repository). Try it:
@@ -123,7 +124,7 @@ branches = { C = -1, F = 1 }
 
 
 def template_names() -> list:
-    """Names of the templates: ``fourbar`` (the worked example, the default), then every other built-in."""
+    """Names of the templates: ``fourbar_leg`` (the worked example, the default), then every built-in."""
     return [DEFAULT_TEMPLATE] + [name for name in builtin_names() if name != DEFAULT_TEMPLATE]
 
 

@@ -5,7 +5,7 @@
 integrates the constrained motion over one crank revolution, and compares the crank torque and every pin's
 reaction force with :func:`linkwear.evaluate.evaluate` at every crank angle of the grid.
 
-Exudyn (``pip install 'linkwear[verify]'``) is imported only when a check runs, so the rest of linkwear works
+Exudyn (the ``verify`` extra: ``pip install '.[verify]'`` in a clone) is imported only when a check runs, so the rest of linkwear works
 without it. The method and its conventions are described in ``docs/verify.md``.
 """
 
@@ -22,7 +22,8 @@ from .errors import InvalidInputError, LinkwearError
 from .evaluate import Settings, evaluate
 from .mechanism import load_mechanism
 
-INSTALL_HINT = "pip install 'linkwear[verify]'"
+INSTALL_HINT = "pip install 'exudyn==1.13.6' (in a clone of linkwear: pip install '.[verify]')"
+"""How to get Exudyn: the pin of the ``verify`` extra in pyproject.toml (linkwear is not on a package index)."""
 STEPS_PER_SAMPLE = 10
 """Default time steps per crank-angle sample interval (3610 steps per revolution at 361 angles)."""
 SETTLE_CYCLES = 0.1

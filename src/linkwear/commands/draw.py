@@ -45,7 +45,7 @@ def register(subparsers):
     p.add_argument(
         "--template",
         default=DEFAULT_TEMPLATE,
-        help="'fourbar' (the commented worked example, default) or the name of a built-in mechanism to copy",
+        help="'fourbar_leg' (the commented worked example, default) or the name of a built-in mechanism to copy",
     )
     p.add_argument("--force", action="store_true", help="overwrite FILE if it exists")
     p.set_defaults(func=cmd_new_mechanism)

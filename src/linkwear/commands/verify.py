@@ -22,7 +22,7 @@ def register(subparsers):
     """Add the ``verify`` subcommand."""
     p = subparsers.add_parser(
         "verify",
-        help="cross-check crank torque and pin forces against Exudyn (needs linkwear[verify])",
+        help="cross-check crank torque and pin forces against Exudyn (needs Exudyn: the verify extra)",
         description="Build the mechanism in Exudyn, integrate one driven revolution forward in time, and compare "
         "the crank torque and every pin force with linkwear's inverse dynamics at every crank angle.",
     )
