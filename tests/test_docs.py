@@ -41,6 +41,7 @@ from __future__ import annotations
 import json
 import re
 import shutil
+import sys
 import tomllib
 
 import pytest
@@ -227,3 +228,52 @@ def _verified_instead(block, prepared) -> list:
     problems += [f"{block.where}: address {h!r} is not loopback"
                  for h in docrun.non_loopback(prepared.script + "\n".join(prepared.servers))]  # fmt: skip
     return problems
+
+
+# ----------------------------------------------------------------------------- what the docs found wrong
+def _pip_commands(message: str) -> list:
+    return re.findall(r"pip install ('[^']+'|\S+)", message)
+
+
+@pytest.mark.parametrize("extra", ["verify", "dask"])
+def test_missing_dependency_messages_name_what_can_be_installed(monkeypatch, extra):
+    """linkwear is not on a package index: the hint names the extra's own pins, and '.[EXTRA]' for a clone."""
+    from linkwear import InvalidInputError, LinkwearError
+
+    if extra == "verify":
+        from linkwear.verify import import_exudyn
+
+        monkeypatch.setitem(sys.modules, "exudyn", None)  # `import exudyn` raises ImportError
+        with pytest.raises(LinkwearError) as info:
+            import_exudyn()
+    else:
+        from linkwear.execution import connect
+
+        monkeypatch.setitem(sys.modules, "distributed", None)
+        with pytest.raises(InvalidInputError) as info:
+            connect("tcp://127.0.0.1:9")  # refused before any connection: the import comes first
+    message = str(info.value)
+    commands = _pip_commands(message)
+    assert commands and "linkwear[" not in message, message
+    clone = [c for c in commands if c.strip("'").startswith(".")]
+    assert clone and not docrun.check_pip_spec(clone[0]) and extra in clone[0], message
+    for requirement in docrun.extras()[extra]:
+        assert requirement in message, (requirement, message)
+
+
+def test_template_fourbar_copies_the_builtin_fourbar():
+    """`new-mechanism --template fourbar` copies the built-in `fourbar`, like every other built-in name; the
+    worked example is the default template, `fourbar_leg`."""
+    from linkwear import load_mechanism
+    from linkwear.commands.draw import new_mechanism_text
+    from linkwear.mechanism import parse_mechanism
+    from linkwear.templates import template_names
+
+    copy = parse_mechanism(new_mechanism_text("copy", "fourbar"), path="copy.toml")
+    builtin = load_mechanism("fourbar")
+    assert copy.length_names == builtin.length_names
+    assert list(copy.default_lengths_mm) == list(builtin.default_lengths_mm)
+    assert list(copy.assemblies) == list(builtin.assemblies)
+    default = parse_mechanism(new_mechanism_text("copy"), path="copy.toml")
+    example = load_mechanism(str(ROOT / "examples" / "fourbar_leg.toml"))
+    assert default.length_names == example.length_names and "fourbar_leg" in template_names()
