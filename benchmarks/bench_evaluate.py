@@ -6,8 +6,8 @@ shared, so compare ratios from one run rather than figures from different runs.
 
 A full evaluation is one design at 361 crank angles: kinematics with exact velocities and accelerations,
 inverse dynamics with every pin force and the crank torque, both wear forms, the five gait metrics, the
-assembly margin and the built-in checks. Where pylinkage is installed (``pip install 'linkwear[bench]'`` or
-``pip install pylinkage``), its numba-compiled kinematics-only trajectory of the same leg is timed as well.
+assembly margin and the built-in checks. Where pylinkage is installed (``pip install pylinkage``; no linkwear
+extra brings it), its numba-compiled kinematics-only trajectory of the same leg is timed as well.
 """
 
 from __future__ import annotations

@@ -277,3 +277,18 @@ def test_template_fourbar_copies_the_builtin_fourbar():
     default = parse_mechanism(new_mechanism_text("copy"), path="copy.toml")
     example = load_mechanism(str(ROOT / "examples" / "fourbar_leg.toml"))
     assert default.length_names == example.length_names and "fourbar_leg" in template_names()
+
+
+def test_install_lines_in_code_and_docs_name_real_extras():
+    """Every `pip install` in the docs, the sources, the benchmarks and the examples that installs linkwear
+    installs it from a clone ('.' or '.[EXTRA]') with an extra that pyproject.toml defines."""
+    files = [ROOT / d for d in DOCS] + [p for folder in ("src", "benchmarks", "examples")
+                                         for p in sorted((ROOT / folder).rglob("*.py"))]  # fmt: skip
+    problems = []
+    for path in files:
+        text = path.read_text(encoding="utf-8")
+        for spec in re.findall(r"pip install\s+((?:'[^']*'|\"[^\"]*\"|[^\s`'\"]+))", text):
+            bare = spec.strip("'\"")
+            if bare.startswith((".", "linkwear")):
+                problems += [f"{path.relative_to(ROOT)}: {p}" for p in docrun.check_pip_spec(spec)]
+    assert not problems, "\n".join(problems)
