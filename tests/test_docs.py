@@ -58,7 +58,11 @@ VERIFY_SWEEP_RUN = (361, 1444)
 
 
 def _check_verify_sweep(output: str, doc_text: str) -> list:
-    """The sweep's first two step counts give the first two rows of docs/verify.md's convergence table."""
+    """The sweep's first two step counts give the first two rows of docs/verify.md's convergence table.
+
+    Each figure must round to the one shown (half a unit of its last digit), with 0.1 % of that half unit
+    to spare for round-off between platforms: two of the sixteen figures lie within 0.02 % of a rounding edge.
+    """
     objects, decoder, i = [], json.JSONDecoder(), 0
     while (i := output.find("{", i)) >= 0:
         try:
@@ -84,7 +88,7 @@ def _check_verify_sweep(output: str, doc_text: str) -> list:
             text = text.strip()
             mantissa, exponent = text.split("e")
             half = 0.5 * 10.0 ** (int(exponent) - len(mantissa.split(".")[1]))
-            if abs(obj[name] - float(text)) > half * (1 + 1e-9):
+            if abs(obj[name] - float(text)) > half * (1 + 1e-3):
                 problems.append(f"verify {mode} load {load} n {n}: {name} {obj[name]:.2e}, the table says {text}")
     return problems
 
