@@ -61,7 +61,7 @@ def _check_verify_sweep(output: str, doc_text: str) -> list:
     """The sweep's first two step counts give the first two rows of docs/verify.md's convergence table.
 
     Each figure must round to the one shown (half a unit of its last digit), with 0.1 % of that half unit
-    to spare for round-off between platforms: two of the sixteen figures lie within 0.02 % of a rounding edge.
+    to spare for round-off between platforms: two of the sixteen figures lie within 0.01 % of a rounding edge.
     """
     objects, decoder, i = [], json.JSONDecoder(), 0
     while (i := output.find("{", i)) >= 0:
@@ -122,7 +122,8 @@ def _skipped(block):
 # ------------------------------------------------------------------------------------------ the rules hold
 def test_every_fence_names_a_known_language():
     bad = [f"{b.where}: ```{b.lang}" for b in BLOCKS if b.lang not in RUN_LANGS + docrun.DATA_LANGS]
-    assert not bad, "every code block must name one of " + ", ".join(RUN_LANGS + docrun.DATA_LANGS) + ":\n" + "\n".join(bad)
+    known = ", ".join(RUN_LANGS + docrun.DATA_LANGS)
+    assert not bad, f"every code block must name one of {known}:\n" + "\n".join(bad)
 
 
 def test_adaptations_and_skips_name_real_blocks():

@@ -5,8 +5,8 @@
 integrates the constrained motion over one crank revolution, and compares the crank torque and every pin's
 reaction force with :func:`linkwear.evaluate.evaluate` at every crank angle of the grid.
 
-Exudyn (the ``verify`` extra: ``pip install '.[verify]'`` in a clone) is imported only when a check runs, so the rest of linkwear works
-without it. The method and its conventions are described in ``docs/verify.md``.
+Exudyn (the ``verify`` extra: ``pip install '.[verify]'`` in a clone) is imported only when a check runs, so the
+rest of linkwear works without it. The method and its conventions are described in ``docs/verify.md``.
 """
 
 from __future__ import annotations
