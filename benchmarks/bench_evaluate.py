@@ -2,7 +2,8 @@
 
 Run by hand: ``python benchmarks/bench_evaluate.py [--json] [--batch 1000] [--repeat 5]``. Every figure is the
 median over ``--repeat`` runs measured in this one process (min and max are printed too): the machine may be
-shared, so compare ratios from one run rather than figures from different runs.
+shared, so compare ratios from one run rather than figures from different runs. The output names the CPU and
+the 1-minute load average before and after the run, because the figures mean little without them.
 
 A full evaluation is one design at 361 crank angles: kinematics with exact velocities and accelerations,
 inverse dynamics with every pin force and the crank torque, both wear forms, the five gait metrics, the
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
 import resource
 import statistics
 import time
@@ -86,12 +89,25 @@ def pylinkage_rate(repeat: int) -> dict | None:
     return {**_stats([n / t for t in times]), "version": pl.__version__}
 
 
+def cpu_name() -> str:
+    """The CPU's model name and its widest SIMD extension (what the numba kernels can use)."""
+    try:
+        text = open("/proc/cpuinfo", encoding="utf-8").read()
+    except OSError:
+        return platform.processor() or platform.machine()
+    model = next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("model name")), "?")
+    flags = set(next((line.split(":", 1)[1].split() for line in text.splitlines() if line.startswith("flags")), []))
+    simd = next((name for name in ("avx512f", "avx2", "avx", "sse4_2") if name in flags), "no AVX")
+    return f"{model}, {os.cpu_count()} CPUs, {simd.upper().replace('AVX512F', 'AVX-512')}"
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=1000)
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
+    load_before = os.getloadavg()[0]
     lengths = perturbed_designs(args.batch)
     fast = time_method(lengths, "fast", args.repeat)
     dense = time_method(lengths[: max(50, args.batch // 10)], "dense", max(1, args.repeat // 2))
@@ -110,6 +126,8 @@ def main(argv=None):
         "single_design_ms": single["median"],
         "single_design_ms_min_max": [single["min"], single["max"]],
         "peak_memory_mb": peak,
+        "cpu": cpu_name(),
+        "load_average_1min": [load_before, os.getloadavg()[0]],
     }
     if pyl is not None:
         result["pylinkage_trajectories_per_s"] = pyl["median"]
@@ -120,6 +138,7 @@ def main(argv=None):
         print(json.dumps(result, indent=2))
         return
     print(f"batch of {args.batch} perturbed Jansen designs, {ANGLES} angles, medians of {args.repeat} runs")
+    print(f"  on {result['cpu']}; 1-minute load average {load_before:.1f} before, {os.getloadavg()[0]:.1f} after")
     print(f"  fast path       {fast['median']:10.0f} designs/s  (min {fast['min']:.0f}, max {fast['max']:.0f})")
     print(f"  dense reference {dense['median']:10.0f} designs/s  (min {dense['min']:.0f}, max {dense['max']:.0f})")
     print(f"  ratio           {result['ratio']:10.1f} x")
