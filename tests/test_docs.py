@@ -297,3 +297,14 @@ def test_install_lines_in_code_and_docs_name_real_extras():
             if bare.startswith((".", "linkwear")):
                 problems += [f"{path.relative_to(ROOT)}: {p}" for p in docrun.check_pip_spec(spec)]
     assert not problems, "\n".join(problems)
+
+
+def test_readme_performance_figures_name_their_machine():
+    """Speed depends on the CPU and on the load: the README's figures say which CPU (and vector unit) and what
+    load they were measured under, and give the fast-to-reference ratio measured in the same run."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Performance", 1)[1].split("\n## ", 1)[0]
+    table = section.split("\n\n| |", 1)[0]  # the paragraph that introduces the benchmark table
+    assert re.search(r"AMD EPYC|Intel|Apple|ARM", table) and "AVX" in table, table
+    assert "load average" in table, table
+    assert re.search(r"^\| ratio[^|]*\| [\d,.]+ × ", section, flags=re.M), "the ratio of one run"
