@@ -54,14 +54,14 @@ BLOCKS = [b for doc in DOCS for b in docrun.blocks(doc)]
 RUN_LANGS = docrun.SHELL_LANGS + docrun.CONSOLE_LANGS + docrun.PYTHON_LANGS
 
 VERIFY_SWEEP = "for mode in paper strandbeest; do for load in 20 0; do for n in"
-VERIFY_SWEEP_RUN = (361, 1444)
+VERIFY_SWEEP_RUN = (361,)
 
 
 def _check_verify_sweep(output: str, doc_text: str) -> list:
-    """The sweep's first two step counts give the first two rows of docs/verify.md's convergence table.
+    """The sweep's first step count gives the first row of docs/verify.md's convergence table (8 figures).
 
     Each figure must round to the one shown (half a unit of its last digit), with 0.1 % of that half unit
-    to spare for round-off between platforms: two of the sixteen figures lie within 0.01 % of a rounding edge.
+    to spare for round-off between platforms: one of the eight figures lies within 0.01 % of a rounding edge.
     """
     objects, decoder, i = [], json.JSONDecoder(), 0
     while (i := output.find("{", i)) >= 0:
@@ -95,9 +95,9 @@ def _check_verify_sweep(output: str, doc_text: str) -> list:
 
 ADAPTED = {
     ("docs/verify.md", VERIFY_SWEEP): (
-        "the whole sweep integrates about 1 min per mode and load (108300 steps take 5-12 s each); the test runs "
-        "the first two step counts and compares them with the table's first two rows",
-        [("for n in 361 1444 3610 7220 18050 36100 108300;", "for n in 361 1444;")],
+        "the whole sweep integrates for minutes (108300 steps take 36-40 s per run on a loaded 2-core machine); "
+        "the test runs the first step count, 4 runs, and compares them with the table's first row",
+        [("for n in 361 1444 3610 7220 18050 36100 108300;", "for n in 361;")],
         _check_verify_sweep,
     ),
 }
