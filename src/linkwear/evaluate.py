@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 import sys
@@ -14,7 +15,15 @@ from .errors import AssemblyError, InvalidInputError
 from .mechanism import GROUND, Mechanism, load_mechanism
 from .units import m_to_mm, rad_s_to_rev_s
 
-METHODS = ("fast", "dense")
+METHODS = ("auto", "fast", "dense")
+
+AUTO_DENSE_WORK = 20 * 361
+"""``method="auto"`` evaluates a batch on the dense path when designs x crank angles is at most this (20 designs
+at the default 361 angles, about 2 s of dense work on a 2-core AVX2 machine), and on the fast path above it.
+The dense path needs no compile, so single designs (``evaluate``, ``draw``, ``verify``) never wait on one;
+batches pay the fast kernel's compile once per mechanism structure (announced on stderr) and are then about
+a thousand times as fast. The choice depends only on the batch's size, never on what is cached, so the
+same call gives the same numbers on every machine and every run."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -32,7 +41,8 @@ class Settings:
     pin_radius : float [m]
     cond_threshold : float [-], cond(Φ_qᵀ) above which an angle is solved by least squares and excluded
         from the cycle-mean forces
-    method : str, ``"fast"`` (default): the compiled block-triangular path of :mod:`linkwear.fast`;
+    method : str, ``"auto"`` (default): ``"dense"`` for small batches and ``"fast"`` for large ones (see
+        :data:`AUTO_DENSE_WORK`); ``"fast"``: the compiled block-triangular path of :mod:`linkwear.fast`;
         ``"dense"``: the reference, the paper's 3n x 3n solve per angle (it alone computes cond(Φ_qᵀ))
     """
 
@@ -44,7 +54,7 @@ class Settings:
     wear_coefficient: float = 1e-13
     pin_radius: float = 4e-3
     cond_threshold: float = dynamics.COND_THRESHOLD
-    method: str = "fast"
+    method: str = "auto"
 
     def __post_init__(self):
         if isinstance(self.angles, bool) or not isinstance(self.angles, (int, np.integer)):
@@ -282,7 +292,9 @@ def evaluate(
     mode = mech.assembly(assembly).name
     lengths = _check_lengths(mech, mech.default_lengths() if lengths is None else lengths)
     theta = kinematics.crank_angles(settings.angles)
-    method = _resolve_method(settings.method)
+    method = _resolve_method(resolve_method(settings.method, lengths.shape[0], settings.angles))
+    if method == "fast" and _fast_too_large(mech):
+        method = "dense"
     if method == "fast":
         results = _fast(mech, lengths, mode, settings, traces)
     else:
@@ -292,10 +304,27 @@ def evaluate(
         kin = kinematics.solve(mech, lengths[bad : bad + 1], mode, theta, settings.omega)
         report = kinematics.failure_report(mech, kin, 0)
         raise AssemblyError(_failure_message(mech, mode, report), failure=report)
+    settings = settings if settings.method == method else dataclasses.replace(settings, method=method)  # as run
     return Evaluation(mechanism=mech, assembly=mode, settings=settings, lengths=lengths, theta=theta, **results)
 
 
 _NOTICE_SHOWN = False
+
+
+def resolve_method(method: str, n_design: int, angles: int) -> str:
+    """The path that ``method`` means for a batch of ``n_design`` designs at ``angles`` crank angles: ``"auto"``
+    is ``"dense"`` up to :data:`AUTO_DENSE_WORK` designs x angles and ``"fast"`` above; the others are themselves."""
+    if method != "auto":
+        return method
+    return "dense" if n_design * angles <= AUTO_DENSE_WORK else "fast"
+
+
+def _fast_too_large(mech) -> bool:
+    if importlib.util.find_spec("numba") is None:
+        return False
+    from . import fast
+
+    return fast.too_large(mech)
 
 
 def _resolve_method(method: str) -> str:

@@ -16,6 +16,7 @@ imported only when a Dask executor opens. See docs/scaling.md.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import os
@@ -30,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidInputError, LinkwearError
-from .evaluate import Settings, evaluate
+from .evaluate import Settings, evaluate, resolve_method
 from .mechanism import Mechanism, load_mechanism
 
 BACKENDS = ("serial", "process", "dask")
@@ -524,11 +525,13 @@ def evaluate_batch(
     mech: Mechanism = load_mechanism(mechanism)
     settings = settings or Settings()
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
+    method = resolve_method(settings.method, lengths.shape[0], settings.angles)  # for the whole batch, so that
+    if method != settings.method:  # the chunking (which depends on the executor) never changes the path
+        settings = dataclasses.replace(settings, method=method)
     executor = executor or Executor()
     at_once = executor.n_workers if executor.backend != "serial" else 1
     chunks = [lengths[a:b] for a, b in chunk_bounds(lengths.shape[0], executor.chunk_size, at_once)]
-    if executor.backend != "serial":
-        _compile_here_first(mech, assembly, settings, lengths[:1])
+    _compile_here_first(mech, assembly, settings, lengths[:1])  # announced on stderr, before any progress bar
     bar = progress_bar(len(chunks), progress) if progress else None
     try:
         parts = executor.map_chunks(_evaluate_chunk, chunks, mech, assembly, settings, progress=bar)
@@ -545,8 +548,9 @@ def _compile_here_first(mech, assembly, settings, one):
     """Evaluate one design in this process before the workers get the batch, once per mechanism and mode.
 
     The fast path's kernel is generated and compiled per mechanism structure and cached on disk; compiled here
-    first, a local pool's workers (and Dask workers on this machine) load it instead of each compiling it at
-    the same time."""
+    first (with a notice on stderr, :class:`linkwear.fast.Compiling`), a local pool's workers (and Dask workers
+    on this machine) load it instead of each compiling it at the same time, and the compile notice never
+    shares the terminal line with the progress bar."""
     if settings.method != "fast":
         return
     key = (mech.source, mech.name, assembly)

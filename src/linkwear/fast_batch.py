@@ -51,6 +51,11 @@ def atan2(y, x):
     return -a if y < 0.0 else a
 
 
+atan2_call = _jit(atan2.py_func) if hasattr(atan2, "py_func") else atan2
+"""The same function compiled on its own: the generated kernels call it (LLVM inlines it), so numba types one
+call per body instead of re-typing its statements at every call site."""
+
+
 @_jit(inline=True)
 def _kin(t, nk, c0, theta, omega, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, V, A, worst,
          derivs=True):

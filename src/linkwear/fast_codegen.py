@@ -28,10 +28,9 @@ import os
 import sys
 import tempfile
 import threading
-import warnings
 from pathlib import Path
 
-from . import fast_batch
+from . import fast, fast_batch
 from .fast_batch import FSUM, LANES, scratch_rows
 
 _TAN_PI_8 = math.tan(math.pi / 8)
@@ -39,15 +38,16 @@ _TAN_PI_8 = math.tan(math.pi / 8)
 class _Code:
     """Python statements in a lane loop; a value is a float constant or the name of a local variable."""
 
-    def __init__(self, indent: str):
+    def __init__(self, indent: str, prefix: str = "v"):
         self.lines: list[str] = []
         self.indent = indent
+        self.prefix = prefix  # unique per loop body: a name assigned once keeps numba's SSA pass cheap
         self.count = 0
 
     def let(self, expr) -> str:
         if isinstance(expr, float):
             return expr
-        name = f"v{self.count}"
+        name = f"{self.prefix}{self.count}"
         self.count += 1
         self.lines.append(f"{self.indent}{name} = {expr}")
         return name
@@ -127,7 +127,7 @@ def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
     m = None
     if worst is not None:
         m = code.let(f"min({r1} + {r2} - {dist}, {dist} - abs({r1} - {r2})) / ({r1} + {r2})")
-        code.put(f"{worst} = min({worst}, {m}) if {m} == {m} else {worst}")
+        worst[0] = code.let(f"sel({m} == {m}, min({worst[0]}, {m}), {worst[0]})")
     inv = code.let(f"1.0 / {dist}")
     along = code.let(f"({r1} * {r1} - {r2} * {r2} + {dist} * {dist}) * 0.5 * {inv}")
     h2 = code.let(f"{r1} * {r1} - {along} * {along}")
@@ -164,7 +164,8 @@ def _attach(code, X, i1, i2, u, v):
 def _kinematics(code, ints, rows, rates: bool, worst, margins=None):
     """Every point's position (and velocity, acceleration) at the loop's crank angle (c, s).
 
-    With ``worst`` (pass 1) the step margins lower it, and are appended to ``margins`` if that is a list."""
+    With ``worst`` (pass 1: a one-item list holding the name of the smallest margin so far) the step margins
+    lower it, and are appended to ``margins`` if that is a list."""
     g_idx, crank, kind, sp = ints["ground"], ints["crank"], ints["step_kind"], ints["step_p"]
     n_pt = len(g_idx) + 1 + len(kind)
     P, V, A = [None] * n_pt, [None] * n_pt, [None] * n_pt
@@ -197,21 +198,26 @@ def _kinematics(code, ints, rows, rates: bool, worst, margins=None):
 
 
 def _atan2(code, y, x):
+    """fast_batch.atan2 as a call (numba types one call instead of its thirty statements; LLVM inlines it)."""
+    return code.let(f"atan2({_s(y)}, {_s(x)})")
+
+
+def _atan2_unrolled(code, y, x):
     """fast_batch.atan2 unrolled (its series in Horner form with the coefficients as literals)."""
     ax, ay = code.let(f"abs({x})"), code.let(f"abs({y})")
     hi, lo = code.let(f"max({ax}, {ay})"), code.let(f"min({ax}, {ay})")
-    t = code.let(f"{lo} / {hi} if {hi} > 0.0 else 0.0")
+    t = code.let(f"sel({hi} > 0.0, {lo} / {hi}, 0.0)")
     big = code.let(f"{t} > {_TAN_PI_8!r}")
-    u = code.let(f"({t} - 1.0) / ({t} + 1.0) if {big} else {t}")
+    u = code.let(f"sel({big}, ({t} - 1.0) / ({t} + 1.0), {t})")
     z = code.let(f"{u} / (1.0 + math.sqrt(1.0 + {u} * {u}))")
     z2 = code.let(f"{z} * {z}")
     p = repr(fast_batch._ATAN[12])
     for n in range(11, -1, -1):
         p = code.let(f"{p} * {z2} + {fast_batch._ATAN[n]!r}")
-    a = code.let(f"2.0 * {z} * {p} + ({math.pi / 4!r} if {big} else 0.0)")
-    a = code.let(f"{math.pi / 2!r} - {a} if {ay} > {ax} else {a}")
-    a = code.let(f"{math.pi!r} - {a} if {x} < 0.0 else {a}")
-    return code.let(f"-{a} if {y} < 0.0 else {a}")
+    a = code.let(f"2.0 * {z} * {p} + sel({big}, {math.pi / 4!r}, 0.0)")
+    a = code.let(f"sel({ay} > {ax}, {math.pi / 2!r} - {a}, {a})")
+    a = code.let(f"sel({x} < 0.0, {math.pi!r} - {a}, {a})")
+    return code.let(f"sel({y} < 0.0, -{a}, {a})")
 
 
 def _bodies(code, ints, rows, P, V, A):
@@ -244,7 +250,7 @@ def _solve(code, ints, vals, rhs):
     """The plan's block elimination (fast_batch._solve) with its constant entries folded; returns λ."""
     i = ints
     lam = [None] * (int(i["blk_cols"].max()) + 1)
-    code.put("good = True")
+    good = "True"
     for blk in range(len(i["blk_ptr"]) - 1):
         r0, n = int(i["blk_ptr"][blk]), int(i["blk_ptr"][blk + 1] - i["blk_ptr"][blk])
         x = [rhs[int(i["blk_rows"][r0 + a])] for a in range(n)]
@@ -265,14 +271,14 @@ def _solve(code, ints, vals, rhs):
         if len(rest) == 1:
             (i0, j0), = rest
             pivot = M.get((i0, j0), 0.0)
-            code.put(f"good = good & (abs({_s(pivot)}) > tiny)")
+            good = code.let(f"{good} & (abs({_s(pivot)}) > tiny)")
             z[j0] = code.div(x[i0], pivot)
         elif len(rest) == 2:
             (i0, j0), (i1, j1) = rest
             a, b, c, d = (M.get(key, 0.0) for key in ((i0, j0), (i0, j1), (i1, j0), (i1, j1)))
             det = code.sub(code.mul(a, d), code.mul(b, c))
             big = code.let(f"max(max(abs({_s(a)}), abs({_s(b)})), max(abs({_s(c)}), abs({_s(d)})))")
-            code.put(f"good = good & (abs({_s(det)}) > tiny * {big})")
+            good = code.let(f"{good} & (abs({_s(det)}) > tiny * {big})")
             z[j0] = code.let(f"({_s(code.sub(code.mul(x[i0], d), code.mul(b, x[i1])))}) / {_s(det)}")
             z[j1] = code.let(f"({_s(code.sub(code.mul(a, x[i1]), code.mul(c, x[i0])))}) / {_s(det)}")
         elif len(rest) > 2:
@@ -285,6 +291,7 @@ def _solve(code, ints, vals, rhs):
             z[c] = code.div(value, M[(f, c)])
         for j in range(n):
             lam[int(i["blk_cols"][r0 + j])] = z[j]
+    code.put(f"good = {good}")  # every remaining pivot is above the threshold
     return lam
 
 
@@ -308,15 +315,15 @@ def _pass2(code, ints, rows, traces: bool):
     xf, yf, vfx = P[fp][0], P[fp][1], V[fp][0]
     limit = _load(code, fast_batch.LIMIT)
     st = code.let(f"{yf} <= {limit}")
-    w = code.let(f"load if {st} else 0.0")
-    _acc(code, fast_batch.G_CNT, f"{{a}} + (1.0 if {st} else 0.0)")
-    _acc(code, fast_batch.G_XMIN, f"min({{a}}, {xf}) if {st} else {{a}}")
-    _acc(code, fast_batch.G_XMAX, f"max({{a}}, {xf}) if {st} else {{a}}")
+    w = code.let(f"sel({st}, load, 0.0)")
+    _acc(code, fast_batch.G_CNT, f"{{a}} + sel({st}, 1.0, 0.0)")
+    _acc(code, fast_batch.G_XMIN, f"sel({st}, min({{a}}, {xf}), {{a}})")
+    _acc(code, fast_batch.G_XMAX, f"sel({st}, max({{a}}, {xf}), {{a}})")
     dy = code.let(f"{yf} - {limit}")
-    _acc(code, fast_batch.G_Y, f"{{a}} + ({dy} if {st} else 0.0)")
-    _acc(code, fast_batch.G_YY, f"{{a}} + ({dy} * {dy} if {st} else 0.0)")
-    _acc(code, fast_batch.G_V, f"{{a}} + (abs({vfx}) if {st} else 0.0)")
-    _acc(code, fast_batch.G_VV, f"{{a}} + ({vfx} * {vfx} if {st} else 0.0)")
+    _acc(code, fast_batch.G_Y, f"{{a}} + sel({st}, {dy}, 0.0)")
+    _acc(code, fast_batch.G_YY, f"{{a}} + sel({st}, {dy} * {dy}, 0.0)")
+    _acc(code, fast_batch.G_V, f"{{a}} + sel({st}, abs({vfx}), 0.0)")
+    _acc(code, fast_batch.G_VV, f"{{a}} + sel({st}, {vfx} * {vfx}, 0.0)")
     cm, phi = _bodies(code, ints, rows, P, V, A)
     n_body = len(phi)
     mass = [_load(code, rows["mass"] + b) for b in range(n_body)]
@@ -351,7 +358,7 @@ def _pass2(code, ints, rows, traces: bool):
         f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
         code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
         _acc(code, fast_batch.FPEAK, f"max({{a}}, {f})")
-        _acc(code, FSUM + p, f"{{a}} + ({f} if good else 0.0)")
+        _acc(code, FSUM + p, f"{{a}} + sel(good, {f}, 0.0)")
     kin, app, energy = 0.0, 0.0, 0.0
     for b in range(n_body):
         (vx, vy), (ax, ay) = cm[b][1], cm[b][2]
@@ -367,8 +374,8 @@ def _pass2(code, ints, rows, traces: bool):
         rf = code.let(f"math.sqrt({_s(fx)} * {_s(fx)} + {_s(fy)} * {_s(fy)})")
         _acc(code, fast_batch.WORST_F, f"max({{a}}, {rf})")
         _acc(code, fast_batch.WORST_M, f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
-    _acc(code, fast_batch.N_GOOD, "{a} + (1.0 if good else 0.0)")
-    _acc(code, fast_batch.N_ILL, "{a} + (0.0 if good else 1.0)")
+    _acc(code, fast_batch.N_GOOD, "{a} + sel(good, 1.0, 0.0)")
+    _acc(code, fast_batch.N_ILL, "{a} + sel(good, 0.0, 1.0)")
     tau = code.let(f"-direction * {_s(lam[2 * n_pin])}")
     _acc(code, fast_batch.T_PEAK, f"max({{a}}, abs({tau}))")
     _acc(code, fast_batch.T_INT, f"{{a}} + {tau}")
@@ -418,7 +425,7 @@ def _pair(code, ints, rows):
 def _outputs(code, ints, rows):
     """Every pin's summaries of a design that assembles (the end of fast_batch._wear)."""
     code.put("if ok[c0 + k]:")
-    inner = _Code(code.indent + "    ")
+    inner = _Code(code.indent + "    ", code.prefix + "i")
     n_good = _load(inner, fast_batch.N_GOOD)
     for p in range(len(ints["pins"])):
         row = rows["wear"] + 4 * p
@@ -435,12 +442,12 @@ def _outputs(code, ints, rows):
 
 def _pass1(code, ints, rows, traces: bool):
     """Statements of one crank angle of pass 1: positions, the worst step margin, the foot's height range."""
-    code.put(f"worst = Wf[{fast_batch.WORST * LANES} + k]")
+    worst = [_load(code, fast_batch.WORST)]
     margins = [] if traces else None
-    P, _, _ = _kinematics(code, ints, rows, False, "worst", margins)
+    P, _, _ = _kinematics(code, ints, rows, False, worst, margins)
     for n, m in enumerate(margins or ()):
         code.put(f"t_marg[c0 + k, t, {n}] = {_s(m)}")
-    code.put(f"Wf[{fast_batch.WORST * LANES} + k] = worst")
+    code.put(f"Wf[{fast_batch.WORST * LANES} + k] = {worst[0]}")
     yf = P[int(ints["foot"][0])][1]
     _acc(code, fast_batch.LO, f"min({{a}}, {yf})")
     _acc(code, fast_batch.HI, f"max({{a}}, {yf})")
@@ -454,7 +461,7 @@ import math
 import numpy as np
 from numba import njit
 
-from linkwear.fast_batch import _init, _setup, _summaries
+from linkwear.fast_batch import _init, _setup, _summaries, atan2_call as atan2
 
 LANES = {lanes}
 
@@ -462,6 +469,11 @@ LANES = {lanes}
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _slot(t):
     return 0 if t == 0 else 1 + t % 2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sel(c, a, b):
+    return a if c else b
 '''
 
 _FUNCTION = '''
@@ -546,7 +558,7 @@ def source(ints: dict) -> str | None:
             copy.put(f"Wf[{(rows['steps'] + 2 * n + j) * LANES} + k] = steps[{n}, {j}, d]")
     for r in range(rows["wear"], n_rows):
         copy.put(f"Wf[{r * LANES} + k] = 0.0")
-    pair, closing, outputs = _Code(" " * 20), _Code(" " * 12), _Code(" " * 12)
+    pair, closing, outputs = _Code(" " * 20, "a"), _Code(" " * 12, "b"), _Code(" " * 12, "o")
     _pair(pair, ints, rows)
     _pair(closing, ints, rows)
     _outputs(outputs, ints, rows)
@@ -557,7 +569,7 @@ def source(ints: dict) -> str | None:
     )  # fmt: skip
     text = _HEADER.format(lanes=LANES)
     for name, traces in (("kernel", False), ("kernel_traces", True)):
-        one, two = _Code(" " * 16), _Code(" " * 16)
+        one, two = _Code(" " * 16, "p"), _Code(" " * 16, "q")
         _pass1(one, ints, rows, traces)
         if not _pass2(two, ints, rows, traces):
             return None
@@ -607,18 +619,24 @@ _MODULES: dict = {}
 
 
 def _import(text: str):
-    """Write the source to a content-addressed file in the cache folder (once) and import it."""
+    """Write the source to a content-addressed file in the private cache folder (once) and import it.
+
+    The file is imported only if it is a regular file that this user owns, that nobody else can write, and whose
+    text is exactly ``text``; anything else is replaced first. numba's cache files for the module live in the
+    same folder (:func:`linkwear.fast.numba_cache_in`), cleaned of entries linkwear did not write."""
     digest = hashlib.sha256((text + _stamp()).encode()).hexdigest()[:20]
     if digest in _MODULES:
         return _MODULES[digest]
     name = f"linkwear_kernel_{digest}"
-    path = cache_dir() / f"{name}.py"
-    if not path.exists() or path.read_text(encoding="utf-8") != text:  # absent, or altered since written
-        handle, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    folder = cache_dir()
+    fast.clean(folder)
+    path = folder / f"{name}.py"
+    if not _written_by_us(path, text):  # absent, altered since written, or not ours
+        handle, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
         try:
             with os.fdopen(handle, "w", encoding="utf-8") as stream:
                 stream.write(text)
-            os.chmod(tmp, 0o644)  # mkstemp makes it private; workers of a shared cache folder must read it
+            os.chmod(tmp, 0o644)  # inside a 0700 folder: readable by this user's processes only
             os.replace(tmp, path)  # atomic: a process reading the folder never sees half a file
         finally:
             if os.path.exists(tmp):
@@ -626,9 +644,21 @@ def _import(text: str):
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
-    spec.loader.exec_module(module)
+    with fast.numba_cache_in(folder):
+        spec.loader.exec_module(module)
+    module.__linkwear_lines__ = text.count("\n")
     _MODULES[digest] = module
     return module
+
+
+def _written_by_us(path: Path, text: str) -> bool:
+    """Whether ``path`` is a regular file of this user's, that nobody else can write, holding ``text``."""
+    if path.is_symlink() or not path.is_file() or fast.not_private(path):
+        return False
+    try:
+        return path.read_text(encoding="utf-8") == text
+    except (OSError, UnicodeDecodeError):
+        return False
 
 
 _STAMP: list = []
@@ -644,34 +674,20 @@ def _stamp() -> str:
     return _STAMP[0]
 
 
-_WARNED: set = set()
+SECONDS_PER_LINE = 0.012
+"""Compile time per line of a generated kernel [s], measured on a 2-core AVX2 machine (for the notice only)."""
 
 
-def _warn_once(message: str):
-    if message not in _WARNED:
-        _WARNED.add(message)
-        warnings.warn(message, stacklevel=3)
+def compile_seconds(plan) -> float:
+    """Expected time to compile one of the plan's generated kernels [s] (a rough figure, for the notice)."""
+    found = module(plan)
+    lines = 0 if found is None else found.__linkwear_lines__ / 2  # the module holds two kernels
+    return max(1.0, SECONDS_PER_LINE * lines)
 
 
 def cache_dir() -> Path:
-    """Where generated kernels live: $LINKWEAR_CACHE_DIR, else $XDG_CACHE_HOME/linkwear/kernels (default
-    ~/.cache/linkwear/kernels), else a folder in the temp directory: the first of them that is writable."""
-    candidates = []
-    chosen = os.environ.get("LINKWEAR_CACHE_DIR")
-    if chosen:
-        candidates.append(Path(chosen))
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    candidates.append(Path(base) / "linkwear" / "kernels")
-    candidates.append(Path(tempfile.gettempdir()) / f"linkwear-{os.getuid() if hasattr(os, 'getuid') else 0}")
-    for folder in candidates:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            probe = folder / f".probe-{os.getpid()}"
-            probe.write_text("")
-            probe.unlink()
-        except OSError:
-            continue
-        if chosen and folder != Path(chosen):
-            _warn_once(f"linkwear: LINKWEAR_CACHE_DIR={chosen} is not writable; generated kernels go to {folder}")
-        return folder
-    raise OSError("no writable folder for linkwear's generated kernels (set LINKWEAR_CACHE_DIR)")
+    """The private folder of generated kernels (:func:`linkwear.fast.cache_folder`); OSError if there is none."""
+    folder = fast.cache_folder()
+    if folder is None:
+        raise OSError("no private folder for linkwear's generated kernels (set LINKWEAR_CACHE_DIR)")
+    return folder
