@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 
 from linkwear import Settings, evaluate, fast, load_mechanism
-from linkwear.evaluate import AUTO_DENSE_WORK, resolve_method
 
 FOURBAR = Path(__file__).parents[1] / "src" / "linkwear" / "mechanisms" / "fourbar.toml"
 
@@ -44,6 +43,8 @@ def test_single_design_work_never_compiles(tmp_path):
 
 
 def test_auto_is_dense_for_small_batches_and_fast_for_large_ones():
+    from linkwear.evaluate import AUTO_DENSE_WORK, resolve_method
+
     assert Settings().method == "auto"
     assert resolve_method("auto", 1, 361) == "dense" and resolve_method("auto", 20, 361) == "dense"
     assert resolve_method("auto", 21, 361) == "fast" and resolve_method("auto", 1000, 361) == "fast"

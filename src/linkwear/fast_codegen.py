@@ -44,11 +44,16 @@ class _Code:
         self.prefix = prefix  # unique per loop body: a name assigned once keeps numba's SSA pass cheap
         self.count = 0
 
+    def name(self) -> str:
+        """A fresh variable name."""
+        name = f"{self.prefix}{self.count}"
+        self.count += 1
+        return name
+
     def let(self, expr) -> str:
         if isinstance(expr, float):
             return expr
-        name = f"{self.prefix}{self.count}"
-        self.count += 1
+        name = self.name()
         self.lines.append(f"{self.indent}{name} = {expr}")
         return name
 
@@ -511,21 +516,20 @@ def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
                       {n_pin}, n_body, ok, scal, S, P, V, A){skip}
         # pass 2: kinematics with rates, statics, forces, torque, energy and gait sums, angle by angle; the wear
         # sums of each angle pair as soon as both angles are done (φ and forces in a ring of three slots:
-        # the first angle, which the closing pair needs, and the last two)
-        for t in range(n_t):
-            c, s = CS[t], SN[t]
-            Ot = RING[_slot(t)]
-            Et = OUT[t]
-            for k in range(nk):
+        # the first angle, which the closing pair needs, and the last two); t = n_t is the closing pair only
+        for t in range(n_t + 1):
+            Ot = RING[_slot(t) if t < n_t else 0]
+            if t < n_t:
+                c, s = CS[t], SN[t]
+                Et = OUT[t]
+                for k in range(nk):
 {pass2}
             if t > 0:
                 Op = RING[_slot(t - 1)]
                 for k in range(nk):
 {pair}
-        # pass 3: the closing pair (last angle, first), each pin's summaries, the power balance and the rest
-        Op, Ot = RING[_slot(n_t - 1)], RING[0]
+        # pass 3: each pin's summaries, the power balance and the rest
         for k in range(nk):
-{closing}
 {outputs}
         _summaries(c0, nk, n_t, consts, ok, scal, S, O3[:, 0], O3[:, 1], O3[:, 2])
 '''
@@ -558,18 +562,17 @@ def source(ints: dict) -> str | None:
             copy.put(f"Wf[{(rows['steps'] + 2 * n + j) * LANES} + k] = steps[{n}, {j}, d]")
     for r in range(rows["wear"], n_rows):
         copy.put(f"Wf[{r * LANES} + k] = 0.0")
-    pair, closing, outputs = _Code(" " * 20, "a"), _Code(" " * 12, "b"), _Code(" " * 12, "o")
+    pair, outputs = _Code(" " * 20, "a"), _Code(" " * 12, "o")
     _pair(pair, ints, rows)
-    _pair(closing, ints, rows)
     _outputs(outputs, ints, rows)
     shared = dict(
         signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass", n_rows=n_rows, n_s=n_s,
         n_pt=n_ground + 1 + n_step, n_pin=n_pin, copy="\n".join(copy.lines), pair="\n".join(pair.lines),
-        closing="\n".join(closing.lines), outputs="\n".join(outputs.lines), n_ring=n_body + n_pin,
+        outputs="\n".join(outputs.lines), n_ring=n_body + n_pin,
     )  # fmt: skip
     text = _HEADER.format(lanes=LANES)
     for name, traces in (("kernel", False), ("kernel_traces", True)):
-        one, two = _Code(" " * 16, "p"), _Code(" " * 16, "q")
+        one, two = _Code(" " * 16, "p"), _Code(" " * 20, "q")
         _pass1(one, ints, rows, traces)
         if not _pass2(two, ints, rows, traces):
             return None
