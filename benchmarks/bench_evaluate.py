@@ -56,7 +56,7 @@ def time_method(lengths, method: str, repeat: int) -> dict:
 
 def time_single(lengths, repeat: int) -> dict:
     """Latency of one design on the fast path [ms]."""
-    settings = Settings(angles=ANGLES)
+    settings = Settings(angles=ANGLES, method="fast")  # the default, "auto", runs single designs densely
     one = lengths[:1]
     times = _times(lambda: evaluate("jansen", one, assembly="paper", settings=settings, traces=False), repeat * 20)
     return _stats([1e3 * t for t in times])

@@ -18,6 +18,9 @@ a remaining pivot (or 2 x 2 determinant, relative to its entries) falls below ma
 reach being the largest lever arm. A design with any such angle is re-evaluated by the dense path, which solves
 those angles by least squares, so the reported numbers keep the reference's meaning.
 
+Compiled code is cached in a private folder (:func:`cache_folder`: owned by this user, writable by nobody else),
+the first call of a kernel that has to compile says so on stderr (:class:`Compiling`), and mechanisms beyond
+:data:`MAX_GENERATED_BODIES` / :data:`MAX_GENERIC_BODIES` bodies run on the generic kernel / the dense path.
 Without numba the evaluator falls back to the dense path with a one-line notice.
 """
 

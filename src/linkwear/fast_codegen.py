@@ -13,10 +13,16 @@ kernel also writes the per-angle traces (positions, velocities, step margins, st
 
 The source depends only on the plan's integer tables, not on the design, the assembly mode or the settings
 (branch signs, crank direction and the settings are arguments), so the Jansen leg's two modes share one
-kernel. It is written to a content-addressed file in a cache folder and imported from there, so numba caches
-its compiled form on disk like any other module: the first use of a new mechanism structure compiles it, and
-later runs load it. A plan the generator does not cover (a block left with a remaining system larger than
-2 x 2) gets None, and the caller runs the generic kernel (and the dense path for traces).
+kernel. It is written to a content-addressed file in the private cache folder (:func:`linkwear.fast.cache_folder`)
+and imported from there, so numba caches its compiled form on disk (in the same folder): the first use of a new
+mechanism structure compiles it, and later runs load it. A plan the generator does not cover (a block left with
+a remaining system larger than 2 x 2), or larger than :data:`linkwear.fast.MAX_GENERATED_BODIES`, gets None, and
+the caller runs the generic kernel (and the dense path for traces).
+
+Compile time is numba's typing and lowering of every statement, so the source is kept cheap to compile: no
+branches inside the lane loops (``sel(c, a, b)``, a tiny function that LLVM inlines, instead of ``a if c else
+b``: every branch would split the loop body into blocks, and every name assigned in two blocks costs numba's SSA
+pass a walk over the whole function), every name assigned once, and the arctangent as a call.
 """
 
 from __future__ import annotations
@@ -677,7 +683,7 @@ def _stamp() -> str:
     return _STAMP[0]
 
 
-SECONDS_PER_LINE = 0.012
+SECONDS_PER_LINE = 0.015
 """Compile time per line of a generated kernel [s], measured on a 2-core AVX2 machine (for the notice only)."""
 
 

@@ -520,7 +520,7 @@ def verify(
         mechanism=mech.name,
         assembly=ev.assembly,
         pin_names=tuple(p.name for p in mech.pins),
-        settings=settings,
+        settings=ev.settings,  # with the method that ran ("auto" resolved)
         grid=grid,
         theta=ev.theta,
         torque=ev.crank_torque[0],
