@@ -87,6 +87,34 @@ def _kin(t, nk, c0, theta, omega, ground, radius, steps, g_idx, crank, crank_f, 
 
 
 @_jit(inline=True)
+def _positions(t, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, worst):
+    """Positions only (what :func:`_kin` gives with ``derivs=False``, by the same arithmetic): the setup and
+    the margin kernel need nothing else, and compile faster without the rates."""
+    ctr, tip = crank[0], crank[1]
+    ang = crank_f[0] * theta[t] + crank_f[1]
+    c, s = math.cos(ang), math.sin(ang)
+    for g in range(g_idx.shape[0]):
+        q = g_idx[g]
+        for k in range(nk):
+            P[q, 0, k], P[q, 1, k] = ground[g, 0, c0 + k], ground[g, 1, c0 + k]
+    for k in range(nk):
+        r = radius[c0 + k]
+        P[tip, 0, k], P[tip, 1, k] = P[ctr, 0, k] + r * c, P[ctr, 1, k] + r * s
+    for n in range(kind.shape[0]):
+        i1, i2, o = sp[n, 0], sp[n, 1], sp[n, 2]
+        if kind[n] == 0:
+            _circle_position(nk, c0, n, i1, i2, o, sign[n], steps, P, worst)
+        else:
+            for k in range(nk):
+                dx, dy = P[i2, 0, k] - P[i1, 0, k], P[i2, 1, k] - P[i1, 1, k]
+                length = math.sqrt(dx * dx + dy * dy)
+                u, v = steps[n, 0, c0 + k] / length, steps[n, 1, c0 + k] / length
+                rx, ry = P[i2, 0, k] - P[i1, 0, k], P[i2, 1, k] - P[i1, 1, k]
+                P[o, 0, k] = P[i1, 0, k] + u * rx - v * ry
+                P[o, 1, k] = P[i1, 1, k] + u * ry + v * rx
+
+
+@_jit(inline=True)
 def _circle(nk, c0, n, i1, i2, o, sgn, steps, P, V, A, worst):
     """A circle step with its rates: closure (X - Pk)·(Ẋ - Ṗk) = 0 and once more differentiated."""
     _circle_position(nk, c0, n, i1, i2, o, sgn, steps, P, worst)
@@ -335,8 +363,7 @@ def _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, 
     r_mass, r_inertia, r_bar, _ = scratch_rows(n_pin, n_body, bars.shape[0])
     mass, inertia, wbar = S[r_mass:r_inertia], S[r_inertia:r_bar], S[r_bar:r_bar + bars.shape[0]]
     cm0 = np.empty((n_body, 2, nk))
-    _kin(0, nk, c0, theta, consts[0], ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, V, A,
-         np.full(nk, np.inf))
+    _positions(0, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, np.full(nk, np.inf))
     _mass_model(nk, c0, bars, n_body, consts[3], P, mass, inertia, wbar, cm0)
     reach = S[REACH]
     reach[:nk] = 0.0
@@ -541,11 +568,10 @@ def margin_kernel(theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp,
     n_pt = g_idx.shape[0] + 1 + kind.shape[0]
     for c0 in range(start, stop, LANES):
         nk = min(LANES, stop - c0)
-        P, V, A = np.empty((n_pt, 2, nk)), np.empty((n_pt, 2, nk)), np.empty((n_pt, 2, nk))
+        P = np.empty((n_pt, 2, nk))
         worst = np.full(nk, np.inf)
         for t in range(theta.shape[0]):
-            _kin(t, nk, c0, theta, 1.0, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, V, A,
-                 worst, False)
+            _positions(t, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, worst)
         for k in range(nk):
             margin[c0 + k] = worst[k]
             ok[c0 + k] = worst[k] >= 0.0
