@@ -362,6 +362,9 @@ vector lane (60 MB at 80 bodies); larger ones are evaluated on the dense path.""
 GENERIC_SECONDS = 30
 """Expected first compile of the generic kernel [s] (once per installation; cached afterwards)."""
 
+MARGIN_SECONDS = 5
+"""Expected first compile of the assembly-margin kernel [s] (once per installation; cached afterwards)."""
+
 
 def too_large(mech: Mechanism) -> bool:
     """Whether the mechanism is too large for either fast kernel (then it runs on the dense path)."""
@@ -489,7 +492,7 @@ def assembly_margin(mech: Mechanism, lengths: np.ndarray, assembly: str, angles:
     theta = 2.0 * np.pi * np.arange(angles) / angles
     args = (theta, _lanes_last(ground), radius, _lanes_last(steps), i["ground"], i["crank"], f["crank"],
             i["step_kind"], i["step_p"], f["step_sign"], ok, margin)  # fmt: skip
-    _run_threads(fast_batch.margin_kernel, args, n_design, ("the assembly-margin kernel", GENERIC_SECONDS))
+    _run_threads(fast_batch.margin_kernel, args, n_design, ("the assembly-margin kernel", MARGIN_SECONDS))
     return ok, margin
 
 
