@@ -18,12 +18,13 @@ from .units import m_to_mm, rad_s_to_rev_s
 METHODS = ("auto", "fast", "dense")
 
 AUTO_DENSE_WORK = 20 * 361
-"""``method="auto"`` evaluates a batch on the dense path when designs x crank angles is at most this (20 designs
-at the default 361 angles, about 2 s of dense work on a 2-core AVX2 machine), and on the fast path above it.
-The dense path needs no compile, so single designs (``evaluate``, ``draw``, ``verify``) never wait on one;
-batches pay the fast kernel's compile once per mechanism structure (announced on stderr) and are then about
-a thousand times as fast. The choice depends only on the batch's size, never on what is cached, so the
-same call gives the same numbers on every machine and every run."""
+"""``method="auto"`` makes :func:`evaluate` use the dense path when designs x crank angles is at most this (20
+designs at the default 361 angles, about 2 s of dense work on a 2-core AVX2 machine), and the fast path above
+it. The dense path needs no compile, so single designs (``evaluate``, ``draw``, ``verify``) never wait on one;
+larger batches pay the fast kernel's compile once per mechanism structure (announced on stderr) and are then
+a few hundred times as fast. The choice depends only on the batch's size, never on what is cached, so the
+same call gives the same numbers on every machine and every run. :func:`linkwear.execution.evaluate_batch`
+(the studies) always takes the fast path for ``"auto"``, so its numbers never depend on the chunking."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -42,7 +43,7 @@ class Settings:
     cond_threshold : float [-], cond(Φ_qᵀ) above which an angle is solved by least squares and excluded
         from the cycle-mean forces
     method : str, ``"auto"`` (default): ``"dense"`` for small batches and ``"fast"`` for large ones (see
-        :data:`AUTO_DENSE_WORK`); ``"fast"``: the compiled block-triangular path of :mod:`linkwear.fast`;
+        :data:`AUTO_DENSE_WORK`; always ``"fast"`` in ``evaluate_batch``); ``"fast"``: the compiled block-triangular path of :mod:`linkwear.fast`;
         ``"dense"``: the reference, the paper's 3n x 3n solve per angle (it alone computes cond(Φ_qᵀ))
     """
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidInputError, LinkwearError
-from .evaluate import Settings, evaluate, resolve_method
+from .evaluate import Settings, evaluate
 from .mechanism import Mechanism, load_mechanism
 
 BACKENDS = ("serial", "process", "dask")
@@ -521,13 +521,17 @@ def evaluate_batch(
     Returns
     -------
     dict of ndarray, see :func:`summarize`; identical bit for bit whatever the executor and chunk size
+
+    Notes
+    -----
+    ``Settings(method="auto")`` means the fast path here, whatever the batch's size (its first use of a mechanism
+    structure compiles a kernel, announced on stderr); pass ``method="dense"`` for the reference.
     """
     mech: Mechanism = load_mechanism(mechanism)
     settings = settings or Settings()
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
-    method = resolve_method(settings.method, lengths.shape[0], settings.angles)  # for the whole batch, so that
-    if method != settings.method:  # the chunking (which depends on the executor) never changes the path
-        settings = dataclasses.replace(settings, method=method)
+    if settings.method == "auto":  # batch work: the fast path, whose numbers do not depend on the chunking (the
+        settings = dataclasses.replace(settings, method="fast")  # dense path's can differ in the last bits)
     executor = executor or Executor()
     at_once = executor.n_workers if executor.backend != "serial" else 1
     chunks = [lengths[a:b] for a, b in chunk_bounds(lengths.shape[0], executor.chunk_size, at_once)]
