@@ -43,7 +43,8 @@ class Settings:
     cond_threshold : float [-], cond(Φ_qᵀ) above which an angle is solved by least squares and excluded
         from the cycle-mean forces
     method : str, ``"auto"`` (default): ``"dense"`` for small batches and ``"fast"`` for large ones (see
-        :data:`AUTO_DENSE_WORK`; always ``"fast"`` in ``evaluate_batch``); ``"fast"``: the compiled block-triangular path of :mod:`linkwear.fast`;
+        :data:`AUTO_DENSE_WORK`; always ``"fast"`` in ``evaluate_batch``); ``"fast"``: the compiled
+        block-triangular path of :mod:`linkwear.fast`;
         ``"dense"``: the reference, the paper's 3n x 3n solve per angle (it alone computes cond(Φ_qᵀ))
     """
 
