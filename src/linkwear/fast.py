@@ -352,8 +352,9 @@ dense path for traces."""
 
 MAX_GENERATED_BODIES = 10
 """Largest mechanism (in bodies) that gets a generated kernel. Its compile time grows with the mechanism
-(about 1.5 s per body on a 2-core AVX2 machine; Strider, the largest built-in, has 9); above this size the
-generic kernel runs it, compiled once for every mechanism, and traces come from the dense path."""
+(about 3.5 s of CPU per body on a 2-core AVX2 machine: Klann, 5 bodies, about 20 s; Strider, the largest built-in
+with 9, about 30 s); above this size the generic kernel runs it, compiled once for every mechanism, and traces
+come from the dense path."""
 
 MAX_GENERIC_BODIES = 80
 """Largest mechanism (in bodies) for the generic kernel, whose scratch matrix holds (3 x bodies)^2 numbers per

@@ -683,7 +683,7 @@ def _stamp() -> str:
     return _STAMP[0]
 
 
-SECONDS_PER_LINE = 0.015
+SECONDS_PER_LINE = 0.018
 """Compile time per line of a generated kernel [s], measured on a 2-core AVX2 machine (for the notice only)."""
 
 
