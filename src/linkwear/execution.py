@@ -16,6 +16,7 @@ imported only when a Dask executor opens. See docs/scaling.md.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import ipaddress
 import math
@@ -587,15 +588,21 @@ def evaluate_batch(
     Returns
     -------
     dict of ndarray, see :func:`summarize`; identical bit for bit whatever the executor and chunk size
+
+    Notes
+    -----
+    ``Settings(method="auto")`` means the fast path here, whatever the batch's size (its first use of a mechanism
+    structure compiles a kernel, announced on stderr); pass ``method="dense"`` for the reference.
     """
     mech: Mechanism = load_mechanism(mechanism)
     settings = settings or Settings()
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
+    if settings.method == "auto":  # batch work: the fast path, whose numbers do not depend on the chunking (the
+        settings = dataclasses.replace(settings, method="fast")  # dense path's can differ in the last bits)
     executor = executor or Executor()
     at_once = executor.n_workers if executor.backend != "serial" else 1
     chunks = [lengths[a:b] for a, b in chunk_bounds(lengths.shape[0], executor.chunk_size, at_once)]
-    if executor.backend != "serial":
-        _compile_here_first(mech, assembly, settings, lengths[:1])
+    _compile_here_first(mech, assembly, settings, lengths[:1])  # announced on stderr, before any progress bar
     bar = progress_bar(len(chunks), progress) if progress else None
     try:
         parts = executor.map_chunks(_evaluate_chunk, chunks, mech, assembly, settings, progress=bar)
@@ -612,8 +619,9 @@ def _compile_here_first(mech, assembly, settings, one):
     """Evaluate one design in this process before the workers get the batch, once per mechanism and mode.
 
     The fast path's kernel is generated and compiled per mechanism structure and cached on disk; compiled here
-    first, a local pool's workers (and Dask workers on this machine) load it instead of each compiling it at
-    the same time."""
+    first (with a notice on stderr, :class:`linkwear.fast.Compiling`), a local pool's workers (and Dask workers
+    on this machine) load it instead of each compiling it at the same time, and the compile notice never
+    shares the terminal line with the progress bar."""
     if settings.method != "fast":
         return
     key = (mech.source, mech.name, assembly)
