@@ -426,3 +426,25 @@ def test_bad_designs_are_one_line(content, spec_suffix, fragment, command, tmp_p
     code, _, err = run(capsys, command, "--design", spec, *out_for([command], tmp_path))
     assert code == 2 and fragment in one_line(err) and "--design" in err, err
 
+
+
+@pytest.mark.parametrize("method,traces,n_design", [("fast", False, 4000), ("fast", True, 1000), ("dense", True, 100)])
+def test_the_memory_estimate_bounds_the_measured_peak(jansen, method, traces, n_design):
+    """limits.evaluation_bytes is an upper bound of what evaluate allocates (tracemalloc) for a mid-size batch of
+    designs near Jansen's leg (all near the edge: the between-grid check runs on each), and not 10 x above it."""
+    import tracemalloc
+
+    from linkwear import limits
+
+    rng = np.random.default_rng(0)
+    designs = jansen.default_lengths() * (1 + 0.01 * rng.standard_normal((n_design, jansen.n_lengths)))
+    settings = Settings(method=method, angles=361)
+    evaluate(jansen, designs[:2], settings=settings, traces=traces)  # compile and import first
+    tracemalloc.start()
+    try:
+        evaluate(jansen, designs, settings=settings, traces=traces)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    estimate = limits.evaluation_bytes(jansen, n_design, 361, dense=method == "dense", traces=traces)
+    assert peak <= estimate <= 10 * peak, (peak, estimate)

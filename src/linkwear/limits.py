@@ -2,8 +2,10 @@
 
 The estimates are upper bounds measured with :mod:`tracemalloc` on the built-ins (docs/mechanism-format.md,
 "Bounds"): the dense path peaks at about 8 x (2.1 (3 n_body)^2 + 24 (n_point + n_pin)) bytes per design and
-crank angle (9.4 kB for Jansen's leg), and the kept traces take about 8 x (4 n_point + 2 n_pin + n_step + 6)
-bytes per design and angle (0.5 kB for Jansen's leg).
+crank angle (9.4 kB for Jansen's leg), the kept traces take about 8 x (4 n_point + 2 n_pin + n_step + 6)
+bytes per design and angle (0.5 kB for Jansen's leg), and the fast path's check between the grid angles
+(:func:`linkwear.kinematics.refine_margin`: the per-angle margins of the designs near the edge, and their shifted
+copies) up to :data:`REFINE_BYTES` per design and angle.
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ from .errors import InvalidInputError
 MEMORY_FRACTION = 0.8
 """A run is refused when its estimate exceeds this fraction of the machine's physical memory."""
 GIB = 2**30
+REFINE_BYTES = 8.0 * 5
+"""Bytes per design and crank angle of the fast path's check between the grid angles (measured: about 30 when
+every design is near the edge, as near Jansen's leg, whose own margin is 0.012)."""
 
 
 def total_memory() -> int | None:
@@ -55,7 +60,7 @@ def per_angle_bytes(mech, *, dense: bool, traces: bool) -> float:
     """Estimated bytes per design and crank angle of one evaluation (working memory plus kept traces)."""
     n_point, n_pin, n_body, n_step = len(mech.points), len(mech.pins), len(mech.bodies), len(mech.steps)
     kept = 8.0 * (4 * n_point + 2 * n_pin + n_step + 6) if traces else 0.0
-    working = 8.0 * (2.1 * (3 * n_body) ** 2 + 24 * (n_point + n_pin)) if dense else 0.0
+    working = 8.0 * (2.1 * (3 * n_body) ** 2 + 24 * (n_point + n_pin)) if dense else REFINE_BYTES
     return kept + working
 
 
