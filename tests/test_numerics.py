@@ -147,6 +147,28 @@ def test_the_fast_path_keeps_only_designs_well_inside_the_threshold(name, mode):
     assert kept_any and handed_any
 
 
+@pytest.mark.parametrize("scale", [0.01, 0.1, 1.0, 10.0])
+def test_the_margin_rule_alone_hands_every_near_lockup_design_to_dense_at_any_size(scale, monkeypatch):
+    """fast.COND_MARGIN without the pivot test: a design near a lock-up whose cond(Φ_qᵀ) is above a tenth of the
+    threshold is handed to the dense path, whatever the leg's size. cond(Φ_qᵀ) mixes rows in metres with unit
+    rows, so near a lock-up cond · margin grows like 1 / size (Jansen's leg at 1/100 scale: about 2e4)."""
+    mech = load_mechanism("jansen")
+    scaled = replace(mech, default_lengths_mm=tuple(v * scale for v in mech.default_lengths_mm))
+    monkeypatch.setattr(fast, "COND_BAND", 1e-200)  # the pivot test flags nothing: the margin rule decides alone
+    checked = 0
+    for mode, link in (("strandbeest", "j"), ("paper", "c")):
+        turned, near = _edge_designs(scaled, mode, 61, link, FRACTIONS)
+        dense = evaluate(turned, near, assembly=mode, settings=Settings(method="dense", angles=61), traces=False)
+        for k in np.flatnonzero(dense.assembles):
+            threshold = 5.0 * dense.cond_max[k]  # cond is above a tenth of it
+            summary, _ = fast.run(turned, near[k : k + 1], mode, Settings(angles=61, cond_threshold=threshold),
+                                  traces=False)  # fmt: skip
+            assert summary["ok"][0] and summary["n_ill"][0] == 0
+            assert summary["dense"][0], (mode, k, dense.cond_max[k] * dense.margin[k])
+            checked += 1
+    assert checked >= 8
+
+
 def test_a_near_lockup_design_is_flagged_singular_on_both_paths(jansen_designs):
     (mech, ordinary), (turned, near) = jansen_designs["paper"]
     lengths = near[-2:-1]  # 1e-7 of the way from the lock-up

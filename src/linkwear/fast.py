@@ -16,10 +16,11 @@ with the reference to rounding; `tests/test_fast.py` asserts agreement to 1e-9 r
 computed (NaN; the dense path computes it). Instead the kernel tests each angle's remaining pivots (or 2 x 2
 determinants, relative to their entries) against max(1, reach) / (cond_threshold / :data:`COND_BAND`), reach
 being the largest lever arm. A design stays on the fast path only if every angle passes and its assembly margin
-is at least :data:`COND_MARGIN` / cond_threshold. Every other design is re-evaluated by the dense path, which
-computes cond, flags the angles above the threshold and solves them by least squares. So both paths classify
-the same angles as ill (`tests/test_numerics.py`). The kernel's assembly test (margin >= 0) is then tightened
-to evaluate's rules: the margin tolerance, and the check between grid angles (:func:`_assembly_edges`).
+is at least :data:`COND_MARGIN` · max(1, 1 m / longest length) / cond_threshold (:func:`near_lockup`). Every
+other design is re-evaluated by the dense path, which computes cond, flags the angles above the threshold and
+solves them by least squares. So both paths classify the same angles as ill (`tests/test_numerics.py`). The
+kernel's assembly test (margin >= 0) is then tightened to evaluate's rules: the margin tolerance, and the check
+between grid angles (:func:`_assembly_edges`).
 
 Without numba the evaluator falls back to the dense path with a one-line notice.
 """
@@ -332,10 +333,26 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
     summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})
     summary["ok"] = ok
     _assembly_edges(mech, lengths, assembly, settings, summary, tr if traces else None)
-    with np.errstate(invalid="ignore"):
-        near_lockup = summary["margin"] < COND_MARGIN / s.cond_threshold
-    summary["dense"] = ok & ((summary["n_ill"] > 0) | near_lockup)
+    summary["dense"] = ok & ((summary["n_ill"] > 0) | near_lockup(lengths, summary["margin"], s.cond_threshold))
     return summary, (tr if traces else None)
+
+
+def near_lockup(lengths, margin, cond_threshold: float) -> np.ndarray:
+    """Designs whose margin is too small for the pivot test to be conclusive (see :data:`COND_MARGIN`).
+
+    Parameters
+    ----------
+    lengths : ndarray, shape (n_design, n_length) [m]
+    margin : ndarray, shape (n_design,) [-], the assembly margin
+    cond_threshold : float [-]
+
+    Returns
+    -------
+    ndarray, shape (n_design,) bool: margin < COND_MARGIN · max(1, 1 m / longest length) / cond_threshold
+    """
+    size = np.max(lengths, axis=1)  # [m]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return margin < COND_MARGIN * np.maximum(1.0, 1.0 / size) / cond_threshold
 
 
 def _assembly_edges(mech, lengths, assembly, settings, summary, trace):
@@ -402,15 +419,19 @@ estimate max(1, reach) / smallest pivot (measured over the built-ins and random 
 
 COND_MARGIN = 1e4
 """Near a lock-up a circle step's margin m tends to 0 and cond(Φ_qᵀ) grows like 1/m, faster than the pivot
-test's estimate (like 1/√m), so the pivot test alone is not conclusive there. cond(Φ_qᵀ) · m stayed below 200
-over the built-ins and designs up to 1e-9 from a lock-up (``tests/test_numerics.py``).
+test's estimate (like 1/√m), so the pivot test alone is not conclusive there. Φ_q mixes rows in metres with
+unit rows, so cond(Φ_qᵀ) · m grows like 1 / size for legs smaller than a metre: with L the design's longest length,
+cond(Φ_qᵀ) · m · min(1, L / 1 m) was about 14 at most for random designs of Jansen's leg up to 1e-10 from a
+lock-up, at 1/100, 1/10, 1 and 10 times its size, and lower for the other built-ins (measured at 1/10, 1 and 10
+times); cond(Φ_qᵀ) · m alone reached 2e4 for Jansen's leg at 1/100 scale (``tests/test_numerics.py``).
 
-The rule: a design stays on the fast path only when every angle passes the pivot test at cond_threshold /
-:data:`COND_BAND` and its assembly margin is at least COND_MARGIN / cond_threshold; both leave cond(Φ_qᵀ) at
-least 10 times below the threshold. Every other design (an ill angle, or one these tests cannot decide) is
-handed to the dense path (``summary["dense"]``), which computes cond and classifies the angles itself, so both
-paths classify the same angles as ill for any threshold. At the default threshold 1e8 that is a margin below
-1e-4; the built-ins' defaults stay on the fast path."""
+The rule (:func:`near_lockup`): a design stays on the fast path only when every angle passes the pivot test at
+cond_threshold / :data:`COND_BAND` and its assembly margin is at least COND_MARGIN · max(1, 1 m / L) /
+cond_threshold; both leave cond(Φ_qᵀ) at least 10 times below the threshold. Every other design (an ill
+angle, or one these tests cannot decide) is handed to the dense path (``summary["dense"]``), which computes cond
+and classifies the angles itself, so both paths classify the same angles as ill for any threshold. At the
+default threshold 1e8 that is a margin below 1e-4 · max(1, 1 m / L) (1.5e-3 for Jansen's leg, whose own margin
+is 0.012); the built-ins' defaults stay on the fast path."""
 
 
 GENERATED = os.environ.get("LINKWEAR_GENERATED", "1") != "0"
