@@ -203,6 +203,10 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
     smooth margin could take below zero between the samples, with a factor of 8 to spare. A design whose
     continuous minimum falls below :data:`MARGIN_TOL` cannot turn through a whole revolution.
 
+    Not covered: the test runs on the smallest margin over the steps (all the fast path's kernel keeps), so a
+    narrow dip of one step that stays above another step's margin at every sample, but not between them, shows
+    no sampled local minimum and is not refined. Both paths share this limit (the same test on the same numbers).
+
     Parameters
     ----------
     lengths : ndarray, shape (n_design, n_length) [m]
