@@ -205,7 +205,11 @@ def malformed_command(draw):
 @FUZZ
 @given(argv=malformed_command())
 def test_malformed_command_lines_end_in_one_line(tmp_path_factory, argv):
-    folder = tmp_path_factory.mktemp("cli")
+    _check_in(tmp_path_factory.mktemp("cli"), argv)
+
+
+def _check_in(folder, argv):
+    """Run ``argv`` in ``folder`` (beside a file AFILE, with a default --out), and check its end: one line."""
     (folder / "AFILE").write_text("x")
     with contextlib.chdir(folder):
         if "--out" not in argv:
@@ -226,12 +230,7 @@ def _grid():
 @pytest.mark.parametrize("argv", list(_grid()))
 def test_every_command_with_every_hostile_option_is_one_line(argv, tmp_path):
     """The whole grid of command x option x value, in-process: the cases that sampling may miss."""
-    (tmp_path / "AFILE").write_text("x")
-    with contextlib.chdir(tmp_path):
-        if "--out" not in argv:
-            argv = argv + (["--out", "x.png"] if argv[0] == "draw" else [] if argv[0] == "evaluate" else ["--out", "o"])
-        code, out, err, seconds = call(argv)
-    check(code, err, seconds)
+    _check_in(tmp_path, argv)
 
 
 # ------------------------------------------------------------------------------- a few, as subprocesses
