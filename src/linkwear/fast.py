@@ -417,7 +417,7 @@ The fast path does not compute cond; it tests each angle's remaining pivots agai
 (cond_threshold / COND_BAND). Away from a lock-up, cond(Φ_qᵀ) is at most about 100 times the pivot test's
 estimate max(1, reach) / smallest pivot (measured over the built-ins and random designs)."""
 
-COND_MARGIN = 1e4
+COND_MARGIN = 1e3
 """Near a lock-up a circle step's margin m tends to 0 and cond(Φ_qᵀ) grows like 1/m, faster than the pivot
 test's estimate (like 1/√m), so the pivot test alone is not conclusive there. Φ_q mixes rows in metres with
 unit rows, so cond(Φ_qᵀ) · m grows like 1 / size for legs smaller than a metre: with L the design's longest length,
@@ -427,11 +427,13 @@ times); cond(Φ_qᵀ) · m alone reached 2e4 for Jansen's leg at 1/100 scale (``
 
 The rule (:func:`near_lockup`): a design stays on the fast path only when every angle passes the pivot test at
 cond_threshold / :data:`COND_BAND` and its assembly margin is at least COND_MARGIN · max(1, 1 m / L) /
-cond_threshold; both leave cond(Φ_qᵀ) at least 10 times below the threshold. Every other design (an ill
-angle, or one these tests cannot decide) is handed to the dense path (``summary["dense"]``), which computes cond
-and classifies the angles itself, so both paths classify the same angles as ill for any threshold. At the
-default threshold 1e8 that is a margin below 1e-4 · max(1, 1 m / L) (1.5e-3 for Jansen's leg, whose own margin
-is 0.012); the built-ins' defaults stay on the fast path."""
+cond_threshold; both leave cond(Φ_qᵀ) at least 10 times below the threshold (with COND_MARGIN = 1e3, cond(Φ_qᵀ) ·
+m · min(1, L) would have to reach 100; it stays below about 16). 1e4 with this size factor would send 12 times more
+designs near Jansen's leg to the dense path (372 of 14271 at 2 % spread, six times the time) for no gain.
+Every other design (an ill angle, or one these tests cannot decide) is handed to the dense path
+(``summary["dense"]``), which computes cond and classifies the angles itself, so both paths classify the same
+angles as ill for any threshold. At the default threshold 1e8 that is a margin below 1e-5 · max(1, 1 m / L)
+(1.5e-4 for Jansen's leg, whose own margin is 0.012); the built-ins' defaults stay on the fast path."""
 
 
 GENERATED = os.environ.get("LINKWEAR_GENERATED", "1") != "0"
