@@ -234,6 +234,29 @@ def test_a_leg_that_fails_between_grid_angles_does_not_assemble(jansen, method, 
     assert np.isnan(ev.wear_total_mean[0])
 
 
+# Jansen strandbeest mode at 61 angles, a random design at the edge: at grid angle 32 step J3 (0.0003) is the
+# smallest margin and has the sampled minimum, while J4 (0.012 and 0.020 at the samples) dips to -7e-5 at 191.5 deg
+# between them, pushed by J3's near-tangency. A zoom that follows only the smallest margin misses J4's dip.
+HIDDEN_DIP_MM = [37.80044554322579, 41.75133036254642, 38.96403485247309, 40.2271304813286, 55.791855981481824,
+                 39.6096101739922, 38.10504702241239, 65.18139325413904, 49.03540280378049, 49.805532686996294,
+                 62.71866983672057, 7.622028284993313, 14.798387515654472]  # fmt: skip
+
+
+@pytest.mark.parametrize("method,traces", [("dense", True), ("fast", True), ("fast", False)])
+def test_a_downstream_step_failing_between_grid_angles_is_found(jansen, method, traces):
+    lengths = np.array(HIDDEN_DIP_MM) * 1e-3
+    theta = kinematics.crank_angles(61)
+    kin = kinematics.solve(jansen, lengths[None], "strandbeest", theta, 1.0)
+    assert kin.assembles[0]  # every grid angle assembles ...
+    fine = kinematics.solve(jansen, lengths[None], "strandbeest", kinematics.crank_angles(61 * 20), 1.0)
+    assert not fine.assembles[0]  # ... a grid 20 times finer does not (the independent check)
+    ev = evaluate(jansen, lengths, assembly="strandbeest", settings=Settings(method=method, angles=61), traces=traces)
+    assert not ev.assembles[0] and ev.margin[0] < 0
+    report = ev.failure(0)
+    assert report["between_grid"] is True and report["step"] == jansen.steps[3].point
+    assert abs(report["angles_deg"][0][0] - 191.5) < 0.2
+
+
 @pytest.mark.parametrize("name,mode", CASES)
 def test_the_between_grid_check_changes_no_ordinary_design(name, mode, monkeypatch):
     mech = load_mechanism(name)

@@ -198,14 +198,16 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
     The margin m(θ) here is the smallest circle-step margin at θ. For each design that assembles on the grid
     with a margin below :data:`REFINE_BELOW`, each sampled local minimum m_i < :data:`REFINE_BELOW` whose
     second difference d_i = m_(i+1) - 2 m_i + m_(i-1) exceeds m_i is followed into the two grid intervals around
-    it. It zooms in repeatedly (:data:`_ZOOM_POINTS` points per level) until the points are 1e-10 rad apart.
+    it, once for each circle step, following that step's own minimum (a later step can dip between two samples
+    where an earlier one nears tangency, while staying above the smallest margin at both samples). It zooms in
+    repeatedly (:data:`_ZOOM_POINTS` points per level) until the points are 1e-10 rad apart.
     The parabola through the three samples dips at most d_i / 8 below m_i, so this refines every minimum that a
     smooth margin could take below zero between the samples, with a factor of 8 to spare. A design whose
     continuous minimum falls below :data:`MARGIN_TOL` cannot turn through a whole revolution.
 
-    Not covered: the test runs on the smallest margin over the steps (all the fast path's kernel keeps), so a
-    narrow dip of one step that stays above another step's margin at every sample, but not between them, shows
-    no sampled local minimum and is not refined. Both paths share this limit (the same test on the same numbers).
+    Not covered: the sampled minima are found on the smallest margin over the steps (all the fast path's kernel
+    keeps), so a narrow dip of one step far from any sampled minimum of the smallest margin is not refined. Both
+    paths share this limit (the same test on the same numbers).
 
     Parameters
     ----------
@@ -236,33 +238,40 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
     which, at = np.nonzero(low)
     if which.size == 0:
         return margin, step, angle
-    rows = designs[which]
-    centre = np.asarray(theta, dtype=float)[at]
+    # each sampled minimum is followed once per circle step: near one step's tangency a later step's margin can
+    # dip below zero between two samples while staying above the smallest margin at both (tests/test_numerics.py)
+    circles = np.flatnonzero([s.kind == "circle" for s in mechanism.steps])
+    rows, follow = np.repeat(designs[which], circles.size), np.tile(circles, which.size)
+    centre = np.repeat(np.asarray(theta, dtype=float)[at], circles.size)
     half = np.full(centre.size, 2.0 * np.pi / theta.size)  # the bracket [θ_i - Δθ, θ_i + Δθ]
     offsets = np.linspace(-1.0, 1.0, _ZOOM_POINTS)
-    best = np.full(centre.size, np.inf)
-    best_step = np.full(centre.size, -1)
+    best = np.full(centre.size, np.inf)  # the smallest margin of any step seen, where, and its step
+    best_step, best_angle = np.full(centre.size, -1), np.full(centre.size, np.nan)
     active = np.arange(centre.size)
     while active.size:
         grid = centre[active, None] + half[active, None] * offsets[None, :]
         kin = solve(mechanism, lengths[rows[active]], assembly, grid, omega)
         values = np.where(np.isnan(kin.step_margin), np.inf, kin.step_margin)  # NaN: an earlier step failed
+        k = np.arange(active.size)
         worst = values.min(axis=2)
         at = np.argmin(worst, axis=1)
-        k = np.arange(active.size)
-        low = worst[k, at]
-        better = low < best[active]
-        best[active] = np.where(better, low, best[active])
+        better = worst[k, at] < best[active]
+        best[active] = np.where(better, worst[k, at], best[active])
         best_step[active] = np.where(better, np.argmin(values[k, at], axis=1), best_step[active])
+        best_angle[active] = np.where(better, grid[k, at], best_angle[active])
+        own = values[k, :, follow[active]]  # (n_active, _ZOOM_POINTS): the followed step's margin
+        at = np.argmin(own, axis=1)
+        low = own[k, at]
         centre[active] = grid[k, at]
         half[active] *= 2.0 / (_ZOOM_POINTS - 1)
         # the same test as on the grid: keep zooming only where the minimum could still reach MARGIN_TOL
-        curve = worst[k, np.minimum(at + 1, _ZOOM_POINTS - 1)] - 2.0 * low + worst[k, np.maximum(at - 1, 0)]
-        going = (best[active] >= MARGIN_TOL) & (low - MARGIN_TOL < curve) & (half[active] >= _ZOOM_XTOL)
+        curve = own[k, np.minimum(at + 1, _ZOOM_POINTS - 1)] - 2.0 * low + own[k, np.maximum(at - 1, 0)]
+        with np.errstate(invalid="ignore"):
+            going = (best[active] >= MARGIN_TOL) & (low - MARGIN_TOL < curve) & (half[active] >= _ZOOM_XTOL)
         active = active[going]
     for c, d in enumerate(rows):
         if np.isnan(margin[d]) or best[c] < margin[d]:
-            margin[d], step[d], angle[d] = best[c], best_step[c], np.mod(centre[c], 2.0 * np.pi)
+            margin[d], step[d], angle[d] = best[c], best_step[c], np.mod(best_angle[c], 2.0 * np.pi)
     return margin, step, angle
 
 
