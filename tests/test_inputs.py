@@ -431,14 +431,20 @@ def test_bad_designs_are_one_line(content, spec_suffix, fragment, command, tmp_p
 @pytest.mark.parametrize("method,traces,n_design", [("fast", False, 4000), ("fast", True, 1000), ("dense", True, 100)])
 def test_the_memory_estimate_bounds_the_measured_peak(jansen, method, traces, n_design):
     """limits.evaluation_bytes is an upper bound of what evaluate allocates (tracemalloc) for a mid-size batch of
-    designs near Jansen's leg (all near the edge: the between-grid check runs on each), and not 10 x above it."""
+    designs near Jansen's leg (all near the edge: the between-grid check runs on each), and not 10 x above it.
+    (The few designs the fast path hands to the dense path are checked as a dense batch of their own: see
+    test_the_fast_path_checks_the_memory_of_what_it_hands_to_the_dense_path.)"""
     import tracemalloc
 
-    from linkwear import limits
+    from linkwear import fast, limits
 
     rng = np.random.default_rng(0)
     designs = jansen.default_lengths() * (1 + 0.01 * rng.standard_normal((n_design, jansen.n_lengths)))
     settings = Settings(method=method, angles=361)
+    if method == "fast":
+        summary, _ = fast.run(jansen, designs, "strandbeest", settings, traces=False)
+        designs = designs[~summary["dense"]]
+        n_design = designs.shape[0]
     evaluate(jansen, designs[:2], settings=settings, traces=traces)  # compile and import first
     tracemalloc.start()
     try:
@@ -448,3 +454,26 @@ def test_the_memory_estimate_bounds_the_measured_peak(jansen, method, traces, n_
         tracemalloc.stop()
     estimate = limits.evaluation_bytes(jansen, n_design, 361, dense=method == "dense", traces=traces)
     assert peak <= estimate <= 10 * peak, (peak, estimate)
+
+
+def test_the_fast_path_checks_the_memory_of_what_it_hands_to_the_dense_path(jansen, monkeypatch):
+    """Designs near a lock-up are redone on the dense path (9 kB per design and angle for Jansen's leg, 20 times
+    the fast path's): that batch is checked too, and refused in one line before it is allocated."""
+    from linkwear import fast, limits
+
+    rng = np.random.default_rng(1)
+    designs = jansen.default_lengths() * (1 + 0.02 * rng.standard_normal((3000, jansen.n_lengths)))
+    settings = Settings(method="fast", angles=361)
+    summary, _ = fast.run(jansen, designs, "strandbeest", settings, traces=False)
+    handed = designs[summary["dense"]]
+    assert handed.shape[0] >= 2
+    batch = np.repeat(handed, 200, axis=0)  # a batch most of which goes to the dense path
+    fast_bytes = limits.evaluation_bytes(jansen, batch.shape[0], 361, dense=False, traces=False)
+    dense_bytes = limits.evaluation_bytes(jansen, batch.shape[0], 361, dense=True, traces=False)
+    monkeypatch.setattr(limits, "total_memory", lambda: int(2 * fast_bytes / limits.MEMORY_FRACTION))
+    assert dense_bytes > 2 * fast_bytes  # the fast path's own estimate fits, the dense batch does not
+    start = time.perf_counter()
+    with pytest.raises(InvalidInputError, match=r"would need [0-9.]+ GiB; this machine has") as info:
+        evaluate(jansen, batch, settings=settings, traces=False)
+    assert "dense method" in str(info.value) and "\n" not in str(info.value)
+    assert time.perf_counter() - start < 60

@@ -550,6 +550,8 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
         out["cond"] = np.full(trace["crank_torque"].shape, np.nan)
     redo = np.flatnonzero(summary["dense"])  # an ill angle, or a pivot test that is not conclusive
     if redo.size:
+        check_memory(mech, mode, redo.size, settings.angles, "dense", traces,
+                     "evaluate fewer designs at once" + (", or pass traces=False" if traces else ""))  # fmt: skip
         dense = _dense(mech, lengths[redo], mode, settings, traces)
         for name, value in dense.items():
             out[name][redo] = value
