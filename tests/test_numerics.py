@@ -147,6 +147,28 @@ def test_the_fast_path_keeps_only_designs_well_inside_the_threshold(name, mode):
     assert kept_any and handed_any
 
 
+@pytest.mark.parametrize("scale", [0.01, 0.1, 1.0, 10.0])
+def test_the_margin_rule_alone_hands_every_near_lockup_design_to_dense_at_any_size(scale, monkeypatch):
+    """fast.COND_MARGIN without the pivot test: a design near a lock-up whose cond(Φ_qᵀ) is above a tenth of the
+    threshold is handed to the dense path, whatever the leg's size. cond(Φ_qᵀ) mixes rows in metres with unit
+    rows, so near a lock-up cond · margin grows like 1 / size (Jansen's leg at 1/100 scale: about 2e4)."""
+    mech = load_mechanism("jansen")
+    scaled = replace(mech, default_lengths_mm=tuple(v * scale for v in mech.default_lengths_mm))
+    monkeypatch.setattr(fast, "COND_BAND", 1e-200)  # the pivot test flags nothing: the margin rule decides alone
+    checked = 0
+    for mode, link in (("strandbeest", "j"), ("paper", "c")):
+        turned, near = _edge_designs(scaled, mode, 61, link, FRACTIONS)
+        dense = evaluate(turned, near, assembly=mode, settings=Settings(method="dense", angles=61), traces=False)
+        for k in np.flatnonzero(dense.assembles):
+            threshold = 5.0 * dense.cond_max[k]  # cond is above a tenth of it
+            summary, _ = fast.run(turned, near[k : k + 1], mode, Settings(angles=61, cond_threshold=threshold),
+                                  traces=False)  # fmt: skip
+            assert summary["ok"][0] and summary["n_ill"][0] == 0
+            assert summary["dense"][0], (mode, k, dense.cond_max[k] * dense.margin[k])
+            checked += 1
+    assert checked >= 8
+
+
 def test_a_near_lockup_design_is_flagged_singular_on_both_paths(jansen_designs):
     (mech, ordinary), (turned, near) = jansen_designs["paper"]
     lengths = near[-2:-1]  # 1e-7 of the way from the lock-up
@@ -210,6 +232,29 @@ def test_a_leg_that_fails_between_grid_angles_does_not_assemble(jansen, method, 
     assert report["step"] == "J5" and report["between_grid"] is True
     assert abs(report["angles_deg"][0][0] - 191.6) < 0.1
     assert np.isnan(ev.wear_total_mean[0])
+
+
+# Jansen strandbeest mode at 61 angles, a random design at the edge: at grid angle 32 step J3 (0.0003) is the
+# smallest margin and has the sampled minimum, while J4 (0.012 and 0.020 at the samples) dips to -7e-5 at 191.5 deg
+# between them, pushed by J3's near-tangency. A zoom that follows only the smallest margin misses J4's dip.
+HIDDEN_DIP_MM = [37.80044554322579, 41.75133036254642, 38.96403485247309, 40.2271304813286, 55.791855981481824,
+                 39.6096101739922, 38.10504702241239, 65.18139325413904, 49.03540280378049, 49.805532686996294,
+                 62.71866983672057, 7.622028284993313, 14.798387515654472]  # fmt: skip
+
+
+@pytest.mark.parametrize("method,traces", [("dense", True), ("fast", True), ("fast", False)])
+def test_a_downstream_step_failing_between_grid_angles_is_found(jansen, method, traces):
+    lengths = np.array(HIDDEN_DIP_MM) * 1e-3
+    theta = kinematics.crank_angles(61)
+    kin = kinematics.solve(jansen, lengths[None], "strandbeest", theta, 1.0)
+    assert kin.assembles[0]  # every grid angle assembles ...
+    fine = kinematics.solve(jansen, lengths[None], "strandbeest", kinematics.crank_angles(61 * 20), 1.0)
+    assert not fine.assembles[0]  # ... a grid 20 times finer does not (the independent check)
+    ev = evaluate(jansen, lengths, assembly="strandbeest", settings=Settings(method=method, angles=61), traces=traces)
+    assert not ev.assembles[0] and ev.margin[0] < 0
+    report = ev.failure(0)
+    assert report["between_grid"] is True and report["step"] == jansen.steps[3].point
+    assert abs(report["angles_deg"][0][0] - 191.5) < 0.2
 
 
 @pytest.mark.parametrize("name,mode", CASES)
