@@ -25,6 +25,7 @@ import os
 import re
 import socket
 import stat
+import struct
 import tempfile
 import zipfile
 from contextlib import contextmanager
@@ -198,16 +199,73 @@ _META = "__meta__"
 
 def save_arrays(path, arrays: dict, meta: dict):
     """Write ``arrays`` (name -> numeric, bool or str ndarray) and a JSON ``meta`` record as one ``.npz`` (atomic)."""
-    payload = {}
+    archive = ArrayArchive()
     for name, value in arrays.items():
+        archive.add(name, value)
+    archive.save(path, meta)
+
+
+class ArrayArchive:
+    """An ``.npz`` archive (what :func:`numpy.savez` writes: one stored ``.npy`` member per array) that grows.
+
+    Each member is serialised once, when it is added; :meth:`save` then writes every member added so far and a
+    fresh metadata record. A checkpoint that is saved after every generation with all the evaluations so far thus
+    costs one copy of its bytes per save, not a re-serialisation of every array in it (which made the saves of
+    an 80-generation run a quarter of its time). The file reads back with :func:`load_arrays` (and
+    :func:`numpy.load`), like :func:`save_arrays`'s.
+    """
+
+    _LIMIT = 0xFFFF  # members and bytes a zip archive holds without its ZIP64 extension
+    _BYTES = 0x7FFFFFFF
+
+    def __init__(self):
+        self._values, self._records, self._central, self._size = {}, [], [], 0
+
+    def __len__(self) -> int:
+        return len(self._values)
+
+    def add(self, name: str, value):
+        """Serialise one array as the member ``name.npy`` (numbers, booleans or text; TypeError for objects)."""
         value = np.asarray(value)
         if value.dtype.hasobject:
             raise TypeError(f"array {name!r} holds Python objects; checkpoints hold data only")
-        payload[name] = value
-    payload[_META] = np.array(json.dumps(_finite(meta), default=_default, allow_nan=False))
-    buffer = io.BytesIO()
-    np.savez(buffer, **payload)
-    write_bytes(path, buffer.getvalue())
+        if name in self._values or name == _META:
+            raise ValueError(f"array {name!r} is already in the archive")
+        buffer = io.BytesIO()
+        np.lib.format.write_array(buffer, value, allow_pickle=False)
+        local, central = self._member(f"{name}.npy", buffer.getvalue(), self._size)
+        self._values[name] = value  # kept by reference, for an archive too large for a plain zip
+        self._records.append(local)
+        self._central.append(central)
+        self._size += len(local)
+
+    def save(self, path, meta: dict):
+        """Write the members added so far and the JSON ``meta`` record to ``path`` (atomic)."""
+        buffer = io.BytesIO()
+        record = np.array(json.dumps(_finite(meta), default=_default, allow_nan=False))
+        np.lib.format.write_array(buffer, record, allow_pickle=False)
+        local, central = self._member(f"{_META}.npy", buffer.getvalue(), self._size)
+        size = self._size + len(local)
+        directory = b"".join(self._central) + central
+        count = len(self._central) + 1
+        if count > self._LIMIT or size + len(directory) > self._BYTES:  # too large for a plain zip: numpy's ZIP64
+            out = io.BytesIO()
+            np.savez(out, **self._values, **{_META: record})
+            write_bytes(path, out.getvalue())
+            return
+        end = struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, count, count, len(directory), size, 0)
+        write_bytes(path, b"".join([*self._records, local, directory, end]))
+
+    @staticmethod
+    def _member(name: str, data: bytes, offset: int) -> tuple:
+        """A stored (uncompressed) zip member: its local record and its central-directory entry."""
+        raw = name.encode("utf-8")
+        flags = 0 if raw.isascii() else 0x800  # bit 11: the name is UTF-8
+        crc, when = zipfile.crc32(data), (0, 1 << 5 | 1)  # 1980-01-01 00:00: the same bytes for the same arrays
+        head = struct.pack("<IHHHHHIIIHH", 0x04034B50, 20, flags, 0, *when, crc, len(data), len(data), len(raw), 0)
+        central = struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 20, 20, flags, 0, *when, crc, len(data), len(data),
+                              len(raw), 0, 0, 0, 0, 0, offset)  # fmt: skip
+        return head + raw + data, central + raw
 
 
 def load_arrays(path, *, what: str = "linkwear checkpoint") -> tuple:

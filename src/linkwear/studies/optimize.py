@@ -431,6 +431,7 @@ class _Tape:
 
     def __init__(self, calls=(), checkpoint=None):
         self.calls, self.n, self.checkpoint = list(calls), 0, checkpoint
+        self.archive = io.ArrayArchive()  # the checkpoint's members so far (see _save_seed)
 
     @property
     def replaying(self) -> bool:
@@ -633,10 +634,13 @@ def _seed_calls(path, meta, arrays, problem) -> list:
 
 
 def _save_seed(path, key, tape, state, done):
-    arrays = {f"{k}{i}": v for i, call in enumerate(tape.calls) for k, v in zip("xfg", call, strict=True)}
+    archive = tape.archive  # the calls saved before are serialised already: a save only adds the new ones
+    for i in range(len(archive) // 3, len(tape.calls)):
+        for k, v in zip("xfg", tape.calls[i], strict=True):
+            archive.add(f"{k}{i}", v)
     meta = {"format": SEED_FORMAT, "key": key, "calls": len(tape.calls), "generations": len(state["history"]),
             "done": bool(done)}  # fmt: skip
-    io.save_arrays(path, arrays, meta)
+    archive.save(path, meta)
 
 
 def run_seed(
