@@ -224,13 +224,13 @@ def _draw_pose(ax, ev: Evaluation, design: int, theta_index: int, s: float, labe
     crank = mech.crank_body
     for n, (body, colour) in enumerate(zip(mech.bodies, body_colours(mech), strict=True)):
         for tri in _triangles(body):
-            artists.append(ax.add_patch(patches.Polygon([at[p] for p in tri], closed=True, facecolor=colour,
-                                                        alpha=0.18, lw=0, zorder=2.5)))  # fmt: skip
+            artists.append(_moving(ax, patches.Polygon([at[p] for p in tri], closed=True, facecolor=colour,
+                                                       alpha=0.18, lw=0, zorder=2.5)))  # fmt: skip
         # the crank on top and thinner: at θ = 0 it often lies along another bar
         width, z = (2.2, 3.4) if n == crank else (3.2, 3.0)
         for p, q in body.bars:
-            (line,) = ax.plot(*np.transpose([at[p], at[q]]), color=colour, lw=width, solid_capstyle="round", zorder=z)
-            artists.append(line)
+            line = Line2D(*np.transpose([at[p], at[q]]), color=colour, lw=width, solid_capstyle="round", zorder=z)
+            artists.append(_moving(ax, line))
     artists += _pins(ax, mech, at, s)
     artists += _foot_marker(ax, ev, design, theta_index, at, s)
     if labels:
@@ -247,8 +247,8 @@ def _pins(ax, mech, at: dict, s: float) -> list:
         for ring in range(count):
             radius = 0.42 * s * (1.0 + 0.55 * ring)
             face = "white" if ring == 0 else "none"
-            artists.append(ax.add_patch(patches.Circle(at[point], radius, facecolor=face, edgecolor="black",
-                                                       lw=1.1, zorder=5 - 0.1 * ring)))  # fmt: skip
+            artists.append(_moving(ax, patches.Circle(at[point], radius, facecolor=face, edgecolor="black",
+                                                      lw=1.1, zorder=5 - 0.1 * ring)))  # fmt: skip
     return artists
 
 
@@ -257,7 +257,15 @@ def _foot_marker(ax, ev, design, theta_index, at, s) -> list:
     face = STANCE_COLOUR if touching else "white"
     marker = patches.Circle(at[ev.mechanism.foot_point], 0.6 * s, facecolor=face, edgecolor=STANCE_COLOUR, lw=2,
                             zorder=5.5)  # fmt: skip
-    return [ax.add_patch(marker)]
+    return [_moving(ax, marker)]
+
+
+def _moving(ax, artist):
+    """Add an artist of the moving layer to ``ax`` as ``add_patch`` / ``plot`` would, but without growing the data
+    limits: the axes' limits are set before any pose is drawn (:func:`_draw_static`), and updating them for every
+    patch of every frame (Bézier extrema of each circle) cost a third of an animation's time."""
+    ax.add_artist(artist)
+    return artist
 
 
 LABEL_GAP_PT = {"point": 3.0, "link": 2.5}

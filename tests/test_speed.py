@@ -1,0 +1,81 @@
+"""What keeps ``linkwear reproduce`` fast without changing a number: checkpoints that do not re-serialise what they
+saved before, and animation frames that do not recompute the axes' data limits for every moving artist."""
+
+import numpy as np
+
+from linkwear import Settings, evaluate
+from linkwear.report import drawing
+from linkwear.studies import io as study_io
+from linkwear.studies import optimize as opt
+
+
+def _count_npy_writes(monkeypatch) -> list:
+    real, shapes = np.lib.format.write_array, []
+
+    def counting(fp, array, *args, **kwargs):
+        shapes.append(np.shape(array))
+        return real(fp, array, *args, **kwargs)
+
+    monkeypatch.setattr(np.lib.format, "write_array", counting)
+    return shapes
+
+
+def test_a_seed_checkpoint_serialises_each_evaluation_once_over_the_whole_run(tmp_path, monkeypatch):
+    # one save per generation, each holding every evaluation so far: re-serialising them all each time made the
+    # saves grow with the square of the generations (a quarter of an 80-generation run at the paper's settings)
+    gens = 8
+    config = opt.StudyConfig.quick(pop=6, gens=gens, seeds=1, samples=4, clearance_floors=(0.85,),
+                                   settings=Settings(angles=24))  # fmt: skip
+    plain = opt.run_optimization("jansen", assembly="paper", config=config, progress=False)
+    shapes = _count_npy_writes(monkeypatch)
+    ckpt = tmp_path / "checkpoints"
+    result = opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, progress=False)
+    meta, arrays = study_io.load_arrays(ckpt / "floor-0.85-seed-0.npz")
+    calls = meta["calls"]
+    assert meta["done"] and calls == gens and len(arrays) == 3 * calls
+    evaluations = sum(len(s) == 2 and s[0] == 6 for s in shapes)  # the (pop, n) arrays x, f, g of each call
+    assert evaluations == 3 * calls, (evaluations, calls)  # each once (it was 3 * calls * (calls + 1) / 2 + ...)
+    # and the checkpoint still resumes to the same front, like the run without one
+    resumed = opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, resume=True,
+                                   progress=False)  # fmt: skip
+    assert np.array_equal(resumed.front.f, result.front.f) and np.array_equal(plain.front.f, result.front.f)
+
+
+def test_an_archive_reads_back_member_for_member_as_numpy_savez_writes_it(tmp_path):
+    import io
+    import zipfile
+
+    arrays = {"f": np.asfortranarray(np.arange(6.0).reshape(2, 3)), "s": np.array(["a", "bc"]),
+              "b": np.ones(3, bool), "é": np.zeros((0, 3)), "i": np.int64(5)}  # fmt: skip
+    archive = study_io.ArrayArchive()
+    for name, value in list(arrays.items())[:2]:
+        archive.add(name, value)
+    archive.save(tmp_path / "a.npz", {"n": 1})  # a save, then more members and a second save
+    for name, value in list(arrays.items())[2:]:
+        archive.add(name, value)
+    archive.save(tmp_path / "a.npz", {"n": 2})
+    meta, back = study_io.load_arrays(tmp_path / "a.npz")
+    assert meta == {"n": 2} and sorted(back) == sorted(arrays)
+    assert all(np.array_equal(back[k], v) and back[k].dtype == np.asarray(v).dtype for k, v in arrays.items())
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays, __meta__=np.array('{"n": 2}'))
+    ours, numpy = zipfile.ZipFile(tmp_path / "a.npz"), zipfile.ZipFile(buffer)
+    assert ours.testzip() is None and ours.namelist() == numpy.namelist()
+    assert all(ours.read(n) == numpy.read(n) for n in numpy.namelist())
+
+
+def test_animation_frames_leave_the_data_limits_alone(jansen, monkeypatch):
+    # the limits are fixed before any pose is drawn; updating them for every pin circle of every frame (Bézier
+    # extrema) was a third of the animation's time
+    from matplotlib.axes import Axes
+
+    ev = evaluate(jansen, jansen.default_lengths(), assembly="paper", settings=Settings(angles=36, method="dense"))
+    updates = []
+    for name in ("_update_patch_limits", "_update_line_limits"):
+        real = getattr(Axes, name)
+        monkeypatch.setattr(Axes, name, lambda self, a, _real=real: updates.append(a) or _real(self, a))
+    drawing.render_frames(ev, frames=2, dpi=20, labels=False)
+    static = len(updates)  # the static layer: foot path, crank circle, ground symbols
+    frames = drawing.render_frames(ev, frames=6, dpi=20, labels=False)
+    assert len(frames) == 6 and len(updates) == 2 * static, (static, len(updates))
+    assert len({f.tobytes() for f in frames}) == 6  # the crank does turn from frame to frame
