@@ -79,3 +79,36 @@ def test_animation_frames_leave_the_data_limits_alone(jansen, monkeypatch):
     frames = drawing.render_frames(ev, frames=6, dpi=20, labels=False)
     assert len(frames) == 6 and len(updates) == 2 * static, (static, len(updates))
     assert len({f.tobytes() for f in frames}) == 6  # the crank does turn from frame to frame
+
+
+def test_fast_batches_reuse_one_pool_of_threads_and_a_forked_child_starts_its_own(jansen, monkeypatch):
+    # starting threads per batch cost more than a small batch's kernel; the Sobol shrink search makes hundreds
+    import os
+    import threading
+
+    from linkwear import fast
+
+    lengths = jansen.default_lengths() * (1.0 + 0.01 * np.random.default_rng(3).standard_normal((200, 13)))
+    settings = Settings(angles=36)
+    first = evaluate(jansen, lengths, assembly="paper", settings=settings, traces=False)
+    starts, real = [], threading.Thread.start
+    monkeypatch.setattr(threading.Thread, "start", lambda self: starts.append(self.name) or real(self))
+    monkeypatch.setattr(fast, "THREADS", 2)
+    again = [evaluate(jansen, lengths, assembly="paper", settings=settings, traces=False) for _ in range(3)]
+    fast.assembly_margin(jansen, lengths, "paper", 36)
+    started = len(starts)
+    for ev in again:
+        assert np.array_equal(ev.wear_total_mean, first.wear_total_mean, equal_nan=True)
+    assert started <= 2, starts  # at most the pool's own threads, once (it was two per batch)
+    if hasattr(os, "fork"):
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: the parent's pool threads do not exist here, so it must not wait on them
+            ev = evaluate(jansen, lengths, assembly="paper", settings=settings, traces=False)
+            os.write(write, b"1" if np.array_equal(ev.wear_total_mean, first.wear_total_mean, equal_nan=True) else b"0")
+            os._exit(0)
+        os.close(write)
+        ready = __import__("select").select([read], [], [], 120)[0]
+        assert ready, "a forked child hung on the parent's thread pool"
+        assert os.read(read, 1) == b"1"
+        os.waitpid(pid, 0)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
@@ -514,9 +514,23 @@ def _run_threads(function, args, n_design: int):
         return
     pieces = max(threads, -(-n_design // _PIECE))
     edges = np.linspace(0, n_design, pieces + 1).astype(int)
-    with ThreadPoolExecutor(threads) as pool:
-        for future in [pool.submit(function, *args, a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]:
-            future.result()
+    pool = _thread_pool()
+    futures = [pool.submit(function, *args, a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    wait(futures)  # every slice finished (also when one failed) before a result or an error is passed on
+    for future in futures:
+        future.result()
+
+
+_POOL = {"pid": None, "pool": None}
+
+
+def _thread_pool() -> ThreadPoolExecutor:
+    """The process's pool of :data:`THREADS` threads for :func:`_run_threads`, started once (not per batch:
+    starting threads cost more than a small batch's kernel, and the studies call it thousands of times). A forked
+    worker process starts its own (the parent's threads do not exist there)."""
+    if _POOL["pid"] != os.getpid():
+        _POOL["pool"], _POOL["pid"] = ThreadPoolExecutor(THREADS, thread_name_prefix="linkwear-fast"), os.getpid()
+    return _POOL["pool"]
 
 
 def _jit(function=None, *, inline=False):
