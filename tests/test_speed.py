@@ -112,3 +112,24 @@ def test_fast_batches_reuse_one_pool_of_threads_and_a_forked_child_starts_its_ow
         assert ready, "a forked child hung on the parent's thread pool"
         assert os.read(read, 1) == b"1"
         os.waitpid(pid, 0)
+
+
+def test_evaluated_blocks_are_serialised_once_and_resume_to_the_same_numbers(jansen, tmp_path, monkeypatch):
+    # the Sobol and tolerance studies checkpoint after every block of designs, each save holding every block so far
+    from linkwear.studies import sensitivity as sens
+
+    monkeypatch.setattr(sens, "BLOCK", 8)
+    lengths = jansen.default_lengths() * (1.0 + 0.01 * np.random.default_rng(5).standard_normal((40, 13)))
+    settings = Settings(angles=24)
+    plain = sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings)
+    shapes = _count_npy_writes(monkeypatch)
+    ckpt = tmp_path / "blocks.npz"
+    out = sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+    meta, arrays = study_io.load_arrays(ckpt)
+    fields = len(meta["fields"])
+    assert meta["blocks"] == 5 and len(arrays) == 5 * fields
+    written = sum(len(s) >= 1 and s[0] == 8 for s in shapes)
+    assert written == 5 * fields, (written, fields)  # each block once (it was 15 * fields over the five saves)
+    again = sens.evaluate_blocks(jansen, lengths, assembly="paper", settings=settings, checkpoint=ckpt)
+    for k in plain:
+        assert np.array_equal(plain[k], out[k], equal_nan=True) and np.array_equal(plain[k], again[k], equal_nan=True)

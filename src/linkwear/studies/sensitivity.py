@@ -78,6 +78,7 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
     parts = _load_blocks(checkpoint, key, lengths.shape[0], len(mech.pins)) if checkpoint else []
     starts = range(0, lengths.shape[0], BLOCK)
     bar = progress_bar(lengths.shape[0], label) if label else None
+    archive = io.ArrayArchive()  # the blocks saved before are serialised already: a save only adds the new one
     try:
         for n, start in enumerate(starts):
             if n < len(parts):
@@ -86,7 +87,7 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
             block = lengths[start : start + BLOCK]
             parts.append(evaluate_batch(mech, block, assembly=assembly, settings=settings, executor=executor))
             if checkpoint:
-                _save_blocks(checkpoint, key, parts)
+                _save_blocks(checkpoint, key, parts, archive)
             _update(bar, block.shape[0])
     finally:
         if bar is not None:
@@ -94,10 +95,15 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
-def _save_blocks(path, key, parts):
+def _save_blocks(path, key, parts, archive=None):
+    """Save every block so far; ``archive`` (an :class:`~linkwear.studies.io.ArrayArchive` kept across the saves
+    of one study) holds the blocks serialised by earlier saves."""
     fields = list(parts[0])
-    arrays = {f"b{n}_{k}": np.asarray(part[k]) for n, part in enumerate(parts) for k in fields}
-    io.save_arrays(path, arrays, {"format": BLOCKS_FORMAT, "key": key, "blocks": len(parts), "fields": fields})
+    archive = archive if archive is not None else io.ArrayArchive()
+    for n in range(len(archive) // len(fields), len(parts)):
+        for k in fields:
+            archive.add(f"b{n}_{k}", np.asarray(parts[n][k]))
+    archive.save(path, {"format": BLOCKS_FORMAT, "key": key, "blocks": len(parts), "fields": fields})
 
 
 _TOTALS = ("wear_total_mean", "wear_total_exact")
