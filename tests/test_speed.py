@@ -22,7 +22,7 @@ def _count_npy_writes(monkeypatch) -> list:
 
 def test_a_seed_checkpoint_serialises_each_evaluation_once_over_the_whole_run(tmp_path, monkeypatch):
     # one save per generation, each holding every evaluation so far: re-serialising them all each time made the
-    # saves grow with the square of the generations (a quarter of an 80-generation run at the paper's settings)
+    # saves grow with the square of the generations (16 % of a 60-generation run's CPU at population 100)
     gens = 8
     config = opt.StudyConfig.quick(pop=6, gens=gens, seeds=1, samples=4, clearance_floors=(0.85,),
                                    settings=Settings(angles=24))  # fmt: skip
@@ -66,7 +66,7 @@ def test_an_archive_reads_back_member_for_member_as_numpy_savez_writes_it(tmp_pa
 
 def test_animation_frames_leave_the_data_limits_alone(jansen, monkeypatch):
     # the limits are fixed before any pose is drawn; updating them for every pin circle of every frame (Bézier
-    # extrema) was a third of the animation's time
+    # extrema) was about a quarter of the animation's time
     from matplotlib.axes import Axes
 
     ev = evaluate(jansen, jansen.default_lengths(), assembly="paper", settings=Settings(angles=36, method="dense"))

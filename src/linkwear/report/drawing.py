@@ -263,7 +263,7 @@ def _foot_marker(ax, ev, design, theta_index, at, s) -> list:
 def _moving(ax, artist):
     """Add an artist of the moving layer to ``ax`` as ``add_patch`` / ``plot`` would, but without growing the data
     limits: the axes' limits are set before any pose is drawn (:func:`_draw_static`), and updating them for every
-    patch of every frame (Bézier extrema of each circle) cost a third of an animation's time."""
+    patch of every frame (Bézier extrema of each circle) was about a quarter of an animation's time."""
     ax.add_artist(artist)
     return artist
 

@@ -210,9 +210,9 @@ class ArrayArchive:
 
     Each member is serialised once, when it is added; :meth:`save` then writes every member added so far and a
     fresh metadata record. A checkpoint that is saved after every generation with all the evaluations so far thus
-    costs one copy of its bytes per save, not a re-serialisation of every array in it (which made the saves of
-    an 80-generation run a quarter of its time). The file reads back with :func:`load_arrays` (and
-    :func:`numpy.load`), like :func:`save_arrays`'s.
+    costs one copy of its bytes per save, not a re-serialisation of every array in it (whose cost grows with the
+    square of the generations: 16 % of a 60-generation run's CPU time at population 100). The file reads back
+    with :func:`load_arrays` (and :func:`numpy.load`), like :func:`save_arrays`'s.
     """
 
     _LIMIT = 0xFFFF  # members and bytes a zip archive holds without its ZIP64 extension
