@@ -5,6 +5,7 @@ import dataclasses
 import json
 import os
 import pickle
+import re
 import shutil
 import signal
 import subprocess
@@ -638,7 +639,8 @@ def test_an_out_folder_that_cannot_be_created_is_refused_in_one_line(tmp_path, c
     (tmp_path / "file").write_text("x")
     for out in (tmp_path / "file" / "sub", Path("/proc/linkwear-test/x")):
         code, _, err = _run([*ELASTICITY, "--out", str(out)], capsys)
-        assert code == 2 and "cannot be created" in _one_line(err) and str(out) in err, err
+        # refused by the output check before any work (created: under a file; written: /proc takes no new files)
+        assert code == 2 and re.search(r"cannot be (created|written)", _one_line(err)) and str(out) in err, err
 
 
 def test_stage_results_never_rebuild_mechanism_parts_or_imported_classes(tmp_path, jansen):

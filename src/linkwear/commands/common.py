@@ -173,7 +173,7 @@ def _check_writable_folder(folder: Path, target: Path, option: str):
         existing = existing.parent
     if not existing.is_dir():
         raise InvalidInputError(
-            f"The '{option}' path {str(target)!r} cannot be made: {str(existing)!r} is a file, not a folder."
+            f"The '{option}' path {str(target)!r} cannot be created: {str(existing)!r} is a file, not a folder."
         )
     try:  # the only reliable test (os.access says yes to root, also for /proc)
         fd, probe = tempfile.mkstemp(dir=existing, prefix=".linkwear-probe-")

@@ -823,8 +823,8 @@ def representative_reason(front: Front, config: StudyConfig) -> str | None:
         return (f"no design of the {config.seeds} run(s) met every constraint (it assembles, and step, clearance and "
                 f"duty >= {floor} x the baseline's) in {config.gens} generations of {config.pop}; try more --gens, "
                 "--pop or --seeds, or a lower --floor")  # fmt: skip
-    return (f"none of the {len(front)} front designs has a gait error f1 <= 1 (the baseline's; the best has "
-            f"{float(np.min(front.f[:, 0])):.3f}); try more --gens, --pop or --seeds, or a lower --floor than "
+    return (f"none of the {len(front)} front designs has f1 <= 1 (the gait objective, 1 for the baseline; the best "
+            f"has {float(np.min(front.f[:, 0])):.3f}); try more --gens, --pop or --seeds, or a lower --floor than "
             f"{floor}")  # fmt: skip
 
 
