@@ -9,7 +9,7 @@ import shlex
 import sys
 
 from . import __version__, commands
-from .commands.common import add_design_options, add_settings_options, design_lengths, settings_from
+from .commands.common import add_design_options, add_settings_options, design_lengths, flag_message, settings_from
 from .errors import AssemblyError, InvalidInputError, LinkwearError
 from .evaluate import METHODS, check_memory, evaluate
 from .mechanism import builtin_names, load_mechanism
@@ -115,7 +115,7 @@ def main(argv=None) -> int:
         print(f"linkwear: {exc}", file=sys.stderr)
         return EXIT_NOT_ASSEMBLED
     except LinkwearError as exc:
-        print(f"linkwear: error: {exc}", file=sys.stderr)
+        print(f"linkwear: error: {flag_message(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"linkwear: {interrupted(sys.argv[1:] if argv is None else argv)}", file=sys.stderr)

@@ -6,7 +6,13 @@ class LinkwearError(Exception):
 
 
 class InvalidInputError(LinkwearError, ValueError):
-    """An argument, option or description file has a bad value; the message names it and the fix."""
+    """An argument, option or description file has a bad value; the message names it and the fix.
+
+    ``parameter`` is the name of the parameter at fault, where there is one (see :mod:`linkwear.validate`)."""
+
+    def __init__(self, message, parameter: str | None = None):
+        super().__init__(message)
+        self.parameter = parameter
 
 
 class AssemblyError(LinkwearError):

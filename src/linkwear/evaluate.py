@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import dynamics, gait, kinematics, limits, wear
+from . import dynamics, gait, kinematics, limits, validate, wear
 from .errors import AssemblyError, InvalidInputError
 from .mechanism import GROUND, MAX_NUMBER, Mechanism, load_mechanism
 from .units import MAX_PLAUSIBLE_M, MIN_PLAUSIBLE_MM, UnitWarning, m_to_mm, mm_to_m, rad_s_to_rev_s
@@ -67,30 +67,18 @@ class Settings:
     method: str = "auto"
 
     def __post_init__(self):
-        if isinstance(self.angles, bool) or not isinstance(self.angles, (int, np.integer)):
-            raise InvalidInputError(f"The 'angles' setting must be an integer >= 8; got {self.angles!r}.")
-        if self.angles < 8:
-            raise InvalidInputError(f"The 'angles' setting must be an integer >= 8; got {self.angles!r}.")
-        _positive("omega", self.omega, "[rad/s]")
+        validate.integer("angles", self.angles, low=8)
         lo, hi = (2.0 * math.pi * v for v in SPEED_RANGE_REV_S)
-        if not lo <= self.omega <= hi:
-            raise InvalidInputError(
-                f"The 'omega' setting must lie in [{lo:.4g}, {hi:.4g}] rad/s (crank speeds of "
-                f"{SPEED_RANGE_REV_S[0]:g} to {SPEED_RANGE_REV_S[1]:g} rev/s); got {self.omega!r}."
-            )
-        if _number("load", self.load, "[N]") > MAX_LOAD_N:
-            raise InvalidInputError(f"The 'load' setting must be at most {MAX_LOAD_N:g} N; got {self.load!r}.")
-        _positive("line_density", self.line_density, "[kg/m]")
-        _positive("wear_coefficient", self.wear_coefficient, "[m^3/(N m)]")
-        _positive("pin_radius", self.pin_radius, "[m]")
-        _positive("cond_threshold", self.cond_threshold, "[-]")
-        _non_negative("load", self.load, "[N]")
-        _non_negative("gravity", self.gravity, "[m/s^2]")
-        if self.method not in METHODS:
-            raise InvalidInputError(
-                f"The 'method' setting must be one of {', '.join(METHODS)}; got {self.method!r}."
-            )
-
+        validate.positive("omega", self.omega, unit="rad/s")
+        span = f"{SPEED_RANGE_REV_S[0]:g} to {SPEED_RANGE_REV_S[1]:g} rev/s"
+        validate.real("omega", self.omega, low=lo, high=hi, unit="rad/s", fix=f"crank speeds of {span} are accepted")
+        validate.real("load", self.load, low=0.0, high=MAX_LOAD_N, unit="N")
+        validate.positive("line_density", self.line_density, unit="kg/m")
+        validate.positive("wear_coefficient", self.wear_coefficient, unit="m^3/(N m)")
+        validate.positive("pin_radius", self.pin_radius, unit="m")
+        validate.positive("cond_threshold", self.cond_threshold, unit="-")
+        validate.non_negative("gravity", self.gravity, unit="m/s^2")
+        validate.option("method", self.method, METHODS)
 
     def record(self) -> dict:
         """The settings as JSON-ready data, with the unit in each key (rev/s for the speed)."""
@@ -105,27 +93,6 @@ class Settings:
             "cond_threshold": self.cond_threshold,
             "method": self.method,
         }
-
-
-def _number(name, value, unit):
-    try:
-        # a real number, not a string (float("6") would pass here and fail much later in the compiled kernel)
-        number = float(value) if isinstance(value, numbers.Real) else math.nan
-    except (TypeError, ValueError, OverflowError):
-        number = math.nan
-    if isinstance(value, bool) or not math.isfinite(number):
-        raise InvalidInputError(f"The '{name}' setting must be a finite number {unit}; got {value!r}.")
-    return number
-
-
-def _positive(name, value, unit):
-    if _number(name, value, unit) <= 0:
-        raise InvalidInputError(f"The '{name}' setting must be a positive number {unit}; got {value!r}.")
-
-
-def _non_negative(name, value, unit):
-    if _number(name, value, unit) < 0:
-        raise InvalidInputError(f"The '{name}' setting must be a number >= 0 {unit}; got {value!r}.")
 
 
 @dataclass(frozen=True)

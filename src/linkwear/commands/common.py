@@ -12,6 +12,17 @@ from ..execution import DEFAULT_CHUNK, Executor
 from ..units import rev_s_to_rad_s
 
 
+PARAMETER_FLAGS = {"angles": "--angles", "load": "--load", "box": "--box", "seed": "--seed", "method": "--method"}
+"""Library parameters (as named in :class:`~linkwear.errors.InvalidInputError`) that a command-line flag sets in
+the same unit; the CLI names the flag in their messages (:func:`flag_message`)."""
+
+
+def flag_message(error) -> str:
+    """The message of a library error, with the parameter named by its command-line flag where there is one."""
+    text, flag = str(error), PARAMETER_FLAGS.get(getattr(error, "parameter", None) or "")
+    return text.replace(f"The '{error.parameter}' setting", flag, 1) if flag else text
+
+
 def parse_set(items) -> dict:
     """Turn ``["b=40.5", "c=48.3"]`` into ``{"b": 40.5, "c": 48.3}`` [mm], checking each item."""
     lengths = {}
