@@ -257,6 +257,59 @@ def test_a_downstream_step_failing_between_grid_angles_is_found(jansen, method, 
     assert abs(report["angles_deg"][0][0] - 191.5) < 0.2
 
 
+# Jansen paper mode at 361 angles, a design at the edge: at grid angle 193 step J5 has a sampled minimum
+# (5.7e-4, 1.1e-4, 3.9e-3) while J4 is the smallest margin at both neighbours, so the smallest margin shows no
+# curvature there; J5 dips below zero from 191.8 deg, deepest at 192.1 deg. Found only by following each step's own sampled minima.
+MASKED_DIP_MM = [36.892022674929144, 41.63843676481992, 38.747812762211474, 40.40357040044239, 54.86318969143537,
+                 39.15048255269196, 36.79511329003631, 66.21527094640915, 49.046850306129734, 49.49324310317624,
+                 61.461991410939575, 7.8881947906723395, 14.998945436646585]  # fmt: skip
+
+
+@pytest.mark.parametrize("method,traces", [("dense", True), ("fast", True), ("fast", False)])
+def test_a_dip_hidden_by_another_steps_margin_is_found(jansen, method, traces):
+    lengths = np.array(MASKED_DIP_MM) * 1e-3
+    assert kinematics.solve(jansen, lengths[None], "paper", kinematics.crank_angles(361), 1.0).assembles[0]
+    assert not kinematics.solve(jansen, lengths[None], "paper", kinematics.crank_angles(361 * 20), 1.0).assembles[0]
+    ev = evaluate(jansen, lengths, assembly="paper", settings=Settings(method=method), traces=traces)
+    assert not ev.assembles[0] and ev.margin[0] < 0
+    report = ev.failure(0)
+    assert report["between_grid"] is True and report["step"] == "J5"
+    assert abs(report["angles_deg"][0][0] - 192.1) < 0.1
+
+
+def _edge_of_assembly(mech, mode, angles, n, seed):
+    """n random directions from the default design, each followed to where evaluate's check (grid and between
+    the grid angles) stops passing, by bisection; returns the designs just inside, shape (m, n_length) [m]."""
+    base, theta = mech.default_lengths(), kinematics.crank_angles(angles)
+
+    def passes(x):
+        kin = kinematics.solve(mech, x, mode, theta, 1.0)
+        fails, *_ = kinematics.between_grid_failure(mech, x, mode, theta, 1.0, kin.step_margin)
+        return kin.assembles & ~fails
+
+    u = np.random.default_rng(seed).standard_normal((n, base.size))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    lo, hi = np.zeros(n), np.full(n, 0.5)
+    keep = ~passes(base * (1 + hi[:, None] * u))
+    u, lo, hi = u[keep], lo[keep], hi[keep]
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        ok = passes(base * (1 + mid[:, None] * u))
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return base * (1 + lo[:, None] * u)
+
+
+@pytest.mark.parametrize("mode", ["paper", "strandbeest"])
+def test_designs_at_the_edge_that_pass_the_check_assemble_on_a_finer_grid(jansen, mode):
+    designs = _edge_of_assembly(jansen, mode, 361, 40, seed=1)
+    assert len(designs) > 15
+    fine = kinematics.solve(jansen, designs, mode, kinematics.crank_angles(361 * 20), 1.0)
+    assert fine.assembles.all(), np.flatnonzero(~fine.assembles)  # the independent check: a 20x finer grid
+    for method in ("dense", "fast"):
+        ev = evaluate(jansen, designs, assembly=mode, settings=Settings(method=method), traces=False)
+        assert ev.assembles.all(), method
+
+
 @pytest.mark.parametrize("name,mode", CASES)
 def test_the_between_grid_check_changes_no_ordinary_design(name, mode, monkeypatch):
     mech = load_mechanism(name)

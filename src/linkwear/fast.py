@@ -402,25 +402,17 @@ def _assembly_edges(mech, lengths, assembly, settings, summary, trace):
 
 
 def _grid_margins(mech, lengths, assembly, theta):
-    """The smallest step margin at each grid angle, shape (n_design, n_theta) [-], from the compiled positions
-    kernel (one call per angle: it keeps only the minimum over the angles it is given)."""
+    """Every step's margin at each grid angle, shape (n_design, n_theta, n_step) [-], as
+    :attr:`linkwear.kinematics.Kinematics.step_margin`, from the compiled positions kernel."""
     from . import fast_batch
 
     plan = make_plan(mech, assembly)
     ground, radius, steps = design_parameters(mech, lengths)
-    ground, steps = _lanes_last(ground), _lanes_last(steps)
-    n_design = lengths.shape[0]
     i, f = plan.ints, plan.floats
-    out = np.empty((n_design, theta.size))
-    ok, margin = np.zeros(n_design, dtype=np.bool_), np.empty(n_design)
-
-    def designs(start, stop):  # the kernel releases the GIL, so slices run on threads side by side
-        for t in range(theta.size):
-            fast_batch.margin_kernel(theta[t : t + 1], ground, radius, steps, i["ground"], i["crank"], f["crank"],
-                                     i["step_kind"], i["step_p"], f["step_sign"], ok, margin, start, stop)  # fmt: skip
-            out[start:stop, t] = margin[start:stop]
-
-    _run_threads(designs, (), n_design)
+    out = np.empty((lengths.shape[0], theta.size, len(mech.steps)))
+    args = (theta, _lanes_last(ground), radius, _lanes_last(steps), i["ground"], i["crank"], f["crank"],
+            i["step_kind"], i["step_p"], f["step_sign"], out)  # fmt: skip
+    _run_threads(fast_batch.step_margin_kernel, args, lengths.shape[0], ("the step-margin kernel", MARGIN_SECONDS))
     return out
 
 

@@ -89,7 +89,10 @@ def _kin(t, nk, c0, theta, omega, ground, radius, steps, g_idx, crank, crank_f, 
 @_jit(inline=True)
 def _positions(t, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, worst):
     """Positions only (what :func:`_kin` gives with ``derivs=False``, by the same arithmetic): the setup and
-    the margin kernel need nothing else, and compile faster without the rates."""
+    the margin kernels need nothing else, and compile faster without the rates.
+
+    ``worst`` has shape (1, nk), lowered to the smallest step margin, or (n_step, nk), each step's margin
+    lowered to its own (an attached point's stays as it was: it always exists)."""
     ctr, tip = crank[0], crank[1]
     ang = crank_f[0] * theta[t] + crank_f[1]
     c, s = math.cos(ang), math.sin(ang)
@@ -103,7 +106,7 @@ def _positions(t, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, k
     for n in range(kind.shape[0]):
         i1, i2, o = sp[n, 0], sp[n, 1], sp[n, 2]
         if kind[n] == 0:
-            _circle_position(nk, c0, n, i1, i2, o, sign[n], steps, P, worst)
+            _circle_position(nk, c0, n, i1, i2, o, sign[n], steps, P, worst[n if worst.shape[0] > 1 else 0])
         else:
             for k in range(nk):
                 dx, dy = P[i2, 0, k] - P[i1, 0, k], P[i2, 1, k] - P[i1, 1, k]
@@ -363,7 +366,8 @@ def _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, 
     r_mass, r_inertia, r_bar, _ = scratch_rows(n_pin, n_body, bars.shape[0])
     mass, inertia, wbar = S[r_mass:r_inertia], S[r_inertia:r_bar], S[r_bar:r_bar + bars.shape[0]]
     cm0 = np.empty((n_body, 2, nk))
-    _positions(0, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, np.full(nk, np.inf))
+    _positions(0, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P,
+               np.full((1, nk), np.inf))
     _mass_model(nk, c0, bars, n_body, consts[3], P, mass, inertia, wbar, cm0)
     reach = S[REACH]
     reach[:nk] = 0.0
@@ -569,12 +573,28 @@ def margin_kernel(theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp,
     for c0 in range(start, stop, LANES):
         nk = min(LANES, stop - c0)
         P = np.empty((n_pt, 2, nk))
-        worst = np.full(nk, np.inf)
+        worst = np.full((1, nk), np.inf)
         for t in range(theta.shape[0]):
             _positions(t, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, worst)
         for k in range(nk):
-            margin[c0 + k] = worst[k]
-            ok[c0 + k] = worst[k] >= 0.0
+            margin[c0 + k] = worst[0, k]
+            ok[c0 + k] = worst[0, k] >= 0.0
+
+
+@_jit
+def step_margin_kernel(theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, out, start, stop):
+    """Every step's margin at every crank angle, out[d, t, n] (1 for an attached point, which always exists), of
+    designs start..stop-1: what :attr:`linkwear.kinematics.Kinematics.step_margin` holds, from positions alone."""
+    n_pt, n_step = g_idx.shape[0] + 1 + kind.shape[0], kind.shape[0]
+    for c0 in range(start, stop, LANES):
+        nk = min(LANES, stop - c0)
+        P, worst = np.empty((n_pt, 2, nk)), np.empty((max(n_step, 1), nk))
+        for t in range(theta.shape[0]):
+            worst[:, :] = np.inf
+            _positions(t, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, worst)
+            for n in range(n_step):
+                for k in range(nk):
+                    out[c0 + k, t, n] = worst[n, k] if kind[n] == 0 else 1.0
 
 
 @_jit(inline=True)

@@ -199,15 +199,14 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
     with a margin below :data:`REFINE_BELOW`, each sampled local minimum m_i < :data:`REFINE_BELOW` whose
     second difference d_i = m_(i+1) - 2 m_i + m_(i-1) exceeds m_i is followed into the two grid intervals around
     it, once for each circle step, following that step's own minimum (a later step can dip between two samples
-    where an earlier one nears tangency, while staying above the smallest margin at both samples). It zooms in
-    repeatedly (:data:`_ZOOM_POINTS` points per level) until the points are 1e-10 rad apart.
-    The parabola through the three samples dips at most d_i / 8 below m_i, so this refines every minimum that a
-    smooth margin could take below zero between the samples, with a factor of 8 to spare. A design whose
-    continuous minimum falls below :data:`MARGIN_TOL` cannot turn through a whole revolution.
-
-    Not covered: the sampled minima are found on the smallest margin over the steps (all the fast path's kernel
-    keeps), so a narrow dip of one step far from any sampled minimum of the smallest margin is not refined. Both
-    paths share this limit (the same test on the same numbers).
+    where an earlier one nears tangency, while staying above the smallest margin at both samples). Given every
+    step's margins, each step's own sampled minima are followed as well, by the same test on that step's margin:
+    where another step is the smallest at the neighbouring samples, the smallest margin shows no curvature there
+    and would hide the dip. It zooms in repeatedly (:data:`_ZOOM_POINTS` points per level) until the points are
+    1e-10 rad apart. The parabola through the three samples dips at most d_i / 8 below m_i, so this refines every
+    minimum that a smooth margin could take below zero between the samples, with a factor of 8 to spare. A design
+    whose continuous minimum falls below :data:`MARGIN_TOL` cannot turn through a whole revolution. Both paths
+    pass every step's margins (the fast path from its traces or :func:`linkwear.fast_batch.step_margin_kernel`).
 
     Parameters
     ----------
@@ -224,25 +223,28 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
     """
     n_design = step_margin.shape[0]
     margin, step, angle = np.full(n_design, np.nan), np.full(n_design, -1), np.full(n_design, np.nan)
-    if step_margin.ndim == 3:
-        circle = np.array([s.kind == "circle" for s in mechanism.steps])
-        if not circle.any():
-            return margin, step, angle
-        step_margin = step_margin[:, :, circle].min(axis=2)  # NaN (an earlier step failed) stays NaN
-    with np.errstate(invalid="ignore"):
-        on_grid = np.all(step_margin >= MARGIN_TOL, axis=1) & (np.min(step_margin, axis=1) < REFINE_BELOW)
-    designs = np.flatnonzero(on_grid)
-    m = step_margin[designs]
-    ahead, behind = np.roll(m, -1, axis=1), np.roll(m, 1, axis=1)
-    low = (m <= ahead) & (m <= behind) & (m < REFINE_BELOW) & (m < ahead - 2.0 * m + behind)
-    which, at = np.nonzero(low)
-    if which.size == 0:
-        return margin, step, angle
-    # each sampled minimum is followed once per circle step: near one step's tangency a later step's margin can
-    # dip below zero between two samples while staying above the smallest margin at both (tests/test_numerics.py)
     circles = np.flatnonzero([s.kind == "circle" for s in mechanism.steps])
+    if circles.size == 0:
+        return margin, step, angle
+    per_step = step_margin[:, :, circles] if step_margin.ndim == 3 else None
+    smallest = per_step.min(axis=2) if per_step is not None else step_margin  # NaN (an earlier step failed) stays
+    with np.errstate(invalid="ignore"):
+        on_grid = np.all(smallest >= MARGIN_TOL, axis=1) & (np.min(smallest, axis=1) < REFINE_BELOW)
+    designs = np.flatnonzero(on_grid)
+    # each sampled minimum of the smallest margin is followed once per circle step: near one step's tangency a
+    # later step's margin can dip below zero between two samples while staying above the smallest margin at both
+    # (tests/test_numerics.py); and each step's own sampled minima are followed too, where the smallest margin
+    # hides them (another step is the smallest at the neighbouring samples, so it shows no curvature there)
+    which, at = np.nonzero(_sampled_minima(smallest[designs]))
     rows, follow = np.repeat(designs[which], circles.size), np.tile(circles, which.size)
     centre = np.repeat(np.asarray(theta, dtype=float)[at], circles.size)
+    if per_step is not None:
+        for c, n in enumerate(circles):
+            which, at = np.nonzero(_sampled_minima(per_step[designs, :, c]))
+            rows, follow = np.append(rows, designs[which]), np.append(follow, np.full(which.size, n))
+            centre = np.append(centre, np.asarray(theta, dtype=float)[at])
+    if rows.size == 0:
+        return margin, step, angle
     half = np.full(centre.size, 2.0 * np.pi / theta.size)  # the bracket [θ_i - Δθ, θ_i + Δθ]
     offsets = np.linspace(-1.0, 1.0, _ZOOM_POINTS)
     best = np.full(centre.size, np.inf)  # the smallest margin of any step seen, where, and its step
@@ -273,6 +275,14 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
         if np.isnan(margin[d]) or best[c] < margin[d]:
             margin[d], step[d], angle[d] = best[c], best_step[c], np.mod(best_angle[c], 2.0 * np.pi)
     return margin, step, angle
+
+
+def _sampled_minima(m):
+    """The sampled local minima of margins m (n, n_theta), periodic in θ, that a smooth margin could take below 0
+    between the samples: m_i below :data:`REFINE_BELOW` and below its second difference."""
+    ahead, behind = np.roll(m, -1, axis=1), np.roll(m, 1, axis=1)
+    with np.errstate(invalid="ignore"):
+        return (m <= ahead) & (m <= behind) & (m < REFINE_BELOW) & (m < ahead - 2.0 * m + behind)
 
 
 def between_grid_failure(mechanism: Mechanism, lengths, assembly: str, theta, omega: float, step_margin):
