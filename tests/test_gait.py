@@ -105,7 +105,17 @@ def test_a_flat_bottom_at_constant_speed_has_zero_flatness_and_ripple(reverse):
     assert step[0] == pytest.approx(step_want, rel=1e-14)
     assert gait.clearance(y, stance)[0] == pytest.approx(height, rel=1e-15)
     assert gait.flatness(y, stance, step)[0] == 0.0
-    assert gait.ripple(vx, stance)[0] < 1e-15  # |v_x| is the same number at every stance sample
+    assert 0.0 <= gait.ripple(vx, stance)[0] < 1e-15  # |v_x| is the same number at every stance sample
+
+
+def test_ripple_is_of_the_horizontal_speed_whatever_the_direction():
+    # the ellipse traced the other way (x mirrored) has the same ripple; a foot shuffling back and forth at
+    # one speed has none: std(|v_x|) / mean(|v_x|), not of the signed v_x
+    x, y, vx = ellipse()
+    stance = gait.stance(y, 0.15)
+    assert gait.ripple(-vx, stance)[0] == pytest.approx(ellipse_metrics(0.15)["ripple"], rel=1e-13)
+    shuffle = np.where(np.arange(N) % 2 == 0, 0.3, -0.3)[None]
+    assert 0.0 <= gait.ripple(shuffle, stance)[0] < 1e-15
 
 
 def test_stance_includes_the_threshold_itself():

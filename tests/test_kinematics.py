@@ -266,6 +266,20 @@ def test_a_circle_step_that_cannot_close_gives_nan_and_the_negative_margin(coupl
     assert kin.margin[0] == pytest.approx(want, rel=1e-14) and not kin.assembles[0]
 
 
+@pytest.mark.parametrize("margin", [5e-10, 2e-9])
+def test_a_margin_below_the_tolerance_counts_as_failing(margin):
+    # coupler + rocker just longer than the far-dead-centre distance 50 mm: the circles barely meet there, with
+    # the margin (r1 + r2 - 50) / (r1 + r2); below MARGIN_TOL = 1e-9 that is a failure although positive
+    total = 50.0 / (1.0 - margin)
+    mech = fourbar(b=20.0, c=total - 20.0)
+    away = math.atan2(-BY_MM, -BX_MM)
+    kin = kinematics.solve(mech, mech.default_lengths()[None], "left", np.array([0.0, away]), OMEGA)
+    assert kin.step_margin[0, 1, 0] == pytest.approx(margin, rel=1e-6)  # 50 mm is known to ~1e-16 relative
+    assert kinematics.MARGIN_TOL == 1e-9
+    assert kin.fails[0, 1, 0] == (margin < 1e-9) and not kin.fails[0, 0].any()
+    assert kin.assembles[0] == (margin >= 1e-9) and kin.margin[0] > 0
+
+
 def test_failure_report_gives_the_failing_angle_range_also_across_zero():
     # coupler + rocker = 45 mm: C fails where D(α) > 45, i.e. cos(α - β) < (|OB|² + a² - 45²) / (2 a |OB|)
     # = -325/800 with β the direction away from B; on a 1° grid that is an inclusive run of whole degrees
