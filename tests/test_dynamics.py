@@ -3,7 +3,7 @@
 Each test calls the stage functions of :mod:`linkwear.dynamics` in the order :mod:`linkwear.evaluate` does,
 and compares with a solution written out here: the crank alone in closed form (gravity, centripetal force,
 a foot load), and the four-bar by Newton-Euler on each body's free-body diagram, solved one body at a time
-(rocker and coupler moments for the coupler-rocker pin, then the forces), not by the 10 x 10 multiplier
+(rocker and coupler moments for the coupler-rocker pin, then the forces), not by the 9 x 9 multiplier
 system.
 """
 

@@ -3,8 +3,8 @@
 An ellipse traced at constant crank speed: on a 1° grid its stance is a run of whole degrees symmetric about the
 lowest point, so every metric is a finite trigonometric sum with a closed form (the Dirichlet kernel
 Σ_{k=-n..n} cos kδ = sin((n + ½)δ) / sin(δ/2)). And a D-shaped path with a flat bottom traced at constant speed:
-flatness and ripple are exactly 0. Definitions: docs/mechanism-format.md ("Foot and stance") and
-/work/shared/spec/model.md's gait metrics.
+flatness and ripple are exactly 0. Definitions: docs/mechanism-format.md ("Foot and stance"), the model's
+gait metrics.
 """
 
 import math
