@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from linkwear import kinematics
+from linkwear.errors import InvalidInputError
 from linkwear.mechanism import parse_mechanism
 
 # crank O-A = 10, coupler A-C = 35, rocker B-C = 30, frame |OB| = 40 (B = (-32, 24)): s + l = 50 < p + q = 65 and
@@ -339,14 +340,6 @@ branches = {}
 """
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ValueError,
-    reason="a description without construction steps parses (Grübler: 3 x 1 - 2 x 1 = 1), but its assembly "
-    "margin is np.nanmin over an empty axis, which raises ValueError; evaluate() on it fails the same way",
-)
-def test_a_mechanism_without_steps_has_an_assembly_margin():
-    mech = parse_mechanism(CRANK_ONLY)
-    kin = kinematics.solve(mech, mech.default_lengths()[None], "only", kinematics.crank_angles(8), OMEGA)
-    assert kin.assembles[0]
-    assert not kin.margin[0] < 0.0
+def test_a_mechanism_without_steps_is_refused():
+    with pytest.raises(InvalidInputError, match=r"steps.*at least one construction step"):
+        parse_mechanism(CRANK_ONLY)
