@@ -343,3 +343,33 @@ branches = {}
 def test_a_mechanism_without_steps_is_refused():
     with pytest.raises(InvalidInputError, match=r"steps.*at least one construction step"):
         parse_mechanism(CRANK_ONLY)
+
+
+# ------------------------------------------------------------------------------------- transmission angle
+def _law_of_cosines_mu(alpha):
+    """The coupler-rocker angle μ at C from the diagonal |A - B| alone (law of cosines) [rad], unfolded."""
+    a, b, c = A_MM * 1e-3, B_MM * 1e-3, C_MM * 1e-3
+    diag = np.hypot(a * np.cos(alpha) - BX_MM * 1e-3, a * np.sin(alpha) - BY_MM * 1e-3)
+    return np.arccos((b * b + c * c - diag * diag) / (2.0 * b * c))
+
+
+@pytest.mark.parametrize("mode", ["left", "right"])
+def test_transmission_angle_is_the_law_of_cosines_angle_folded(mode):
+    mech = fourbar()
+    lengths = mech.default_lengths()[None]
+    kin = kinematics.solve(mech, lengths, mode, THETA, OMEGA)
+    mu = kinematics.transmission_angle(mech, lengths, kin.pos)
+    assert mu.shape == (1, THETA.size, 1)  # one circle step (C); the attached foot has none
+    want = _law_of_cosines_mu(THETA)
+    np.testing.assert_allclose(mu[0, :, 0], np.minimum(want, np.pi - want), rtol=1e-13, atol=0)
+
+
+def test_the_smallest_transmission_angle_sits_where_crank_and_frame_line_up():
+    # the crank starts pointing at B, so the grid holds both collinear angles; there |A - B| = 30 mm (and
+    # 50 mm), the extremes of the diagonal, and |cos μ| = (35² + 30² - 30²) / (2 35 30) = 7/12 is the largest
+    mech = fourbar(phase=math.degrees(math.atan2(BY_MM, BX_MM)))
+    lengths = mech.default_lengths()[None]
+    kin = kinematics.solve(mech, lengths, "left", kinematics.crank_angles(360), OMEGA)
+    mu = kinematics.transmission_angle(mech, lengths, kin.pos)
+    assert mu.min() == pytest.approx(math.acos(7.0 / 12.0), rel=1e-13)
+    assert np.argmin(mu[0, :, 0]) == 0

@@ -132,3 +132,14 @@ def test_exact_and_mean_forms_differ_by_the_known_amount_for_a_rocking_pin():
     assert exact == pytest.approx(K * R_PIN * amp * (4 * f0 + np.pi * f1), rel=0.2 * h**2)
     assert mean == pytest.approx(K * R_PIN * (f0 + 2 * f1 / np.pi) * 4 * amp, rel=0.1 * h**2)
     assert exact / mean == pytest.approx((4 * f0 + np.pi * f1) / (4 * f0 + 8 * f1 / np.pi), rel=0.3 * h**2)
+
+
+def test_pressure_velocity_by_hand():
+    # 100 N on a 4 mm journal in an 8 mm bearing turning at 2π rad/s relative: p = 100 / (2 x 4e-3 x 8e-3) Pa,
+    # v = 4e-3 x 2π m/s; the sign of the relative rate does not matter
+    force = np.full((1, 4, 2), 100.0)
+    rate = np.array([2.0 * np.pi, -2.0 * np.pi, 0.0, np.pi])[None, :, None] * np.ones((1, 4, 2))
+    pv = wear.pressure_velocity(force, rate, 4e-3, 8e-3)
+    p, v = 100.0 / (2 * 4e-3 * 8e-3), 4e-3 * 2.0 * np.pi
+    np.testing.assert_allclose(pv[0, :, 0], [p * v, p * v, 0.0, p * v / 2], rtol=1e-15)
+    assert pv[0, 0, 0] == pytest.approx(100.0 * 2.0 * np.pi / (2 * 8e-3), rel=1e-15)  # |F| |Δφ̇| / (2 L)

@@ -192,6 +192,36 @@ def periodic_derivatives(values: np.ndarray, theta_step: float, omega: float, ax
     return (ahead - behind) / (2.0 * dt), (ahead - 2.0 * values + behind) / (dt * dt)
 
 
+def transmission_angle(mechanism: Mechanism, lengths, pos) -> np.ndarray:
+    """The transmission angle of every circle step at every angle, folded to [0, π/2] [rad].
+
+    μ is the angle at the placed point X between its two links to the parents P1 and P2: cos μ = (X - P1)·(X - P2)
+    / (r1 r2), with r1, r2 the links' lengths. A link pair transmits force worst where μ nears 0 or π (a dead
+    point, where the margin nears 0), so the angle reported is min(μ, π - μ) = arccos |cos μ|.
+
+    Parameters
+    ----------
+    lengths : ndarray, shape (n_design, n_length) [m]
+    pos : ndarray, shape (n_design, n_theta, n_point, 2) [m], as :attr:`Kinematics.pos`
+
+    Returns
+    -------
+    ndarray, shape (n_design, n_theta, n_circle_step) [rad], in the order of the circle steps
+    """
+    named = {name: lengths[:, n] for n, name in enumerate(mechanism.length_names)}
+    index = {name: n for n, name in enumerate(mechanism.points)}
+    out = []
+    for step in mechanism.steps:
+        if step.kind != "circle":
+            continue
+        x, p1, p2 = (pos[:, :, index[name]] for name in (step.point, *step.parents))
+        r1, r2 = (np.broadcast_to(e(named), (pos.shape[0],))[:, None] for e in step.exprs)
+        a, b = x - p1, x - p2
+        cos_mu = (a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]) / (r1 * r2)
+        out.append(np.arccos(np.minimum(np.abs(cos_mu), 1.0)))
+    return np.stack(out, axis=-1) if out else np.zeros(pos.shape[:2] + (0,))
+
+
 def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: float, step_margin):
     """The assembly margin between the grid angles, where the sampled margin is small and curved.
 

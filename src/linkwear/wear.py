@@ -1,7 +1,9 @@
 """Archard pin wear: relative rotation at each pin, and the wear volume in the mean-force and exact forms.
 
-V = k F s with s = Δφ r_pin the sliding distance (the paper's Eq. 5). Batched over designs; the crank-angle
-axis is axis 1.
+V = k F s with s = Δφ r_pin the sliding distance (the paper's Eq. 5), and the bearing's pressure-velocity (PV)
+product. Batched over designs; the crank-angle axis is axis 1.
+
+Fast twins: the generated kernel (:mod:`linkwear.fast_codegen`) computes the same sums angle by angle.
 """
 
 import numpy as np
@@ -57,3 +59,18 @@ def wear_exact(force_mag, steps, k, pin_radius):
     """
     average = 0.5 * (force_mag + np.roll(force_mag, -1, axis=1))
     return k * pin_radius * np.sum(average * np.abs(steps), axis=1)
+
+
+def pressure_velocity(force_mag, relative_rate, pin_radius, pin_length):
+    """The bearing's p·v at every angle: p = |F| / (2 r_pin L_pin) on the projected area, v = r_pin |Δφ̇| [Pa m/s].
+
+    So p·v = |F| |Δφ̇| / (2 L_pin): the figure a bushing's PV limit is quoted for (in MPa m/s by makers).
+
+    Parameters
+    ----------
+    force_mag : ndarray, shape (n_design, n_theta, n_pin) [N]
+    relative_rate : ndarray, shape (n_design, n_theta, n_pin) [rad/s], φ̇_A - φ̇_B of each pin's two bodies
+    pin_radius, pin_length : float [m], the journal's radius and the bearing's length
+    """
+    pressure = force_mag / (2.0 * pin_radius * pin_length)
+    return pressure * (pin_radius * np.abs(relative_rate))
