@@ -253,36 +253,55 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
     """
     n_design = step_margin.shape[0]
     margin, step, angle = np.full(n_design, np.nan), np.full(n_design, -1), np.full(n_design, np.nan)
+    rows, follow, centre = _zoom_starts(mechanism, np.asarray(theta, dtype=float), step_margin)
+    if rows.size == 0:
+        return margin, step, angle
+    half = np.full(centre.size, 2.0 * np.pi / theta.size)  # the bracket [θ_i - Δθ, θ_i + Δθ]
+    best, best_step, best_angle = _zoom(mechanism, lengths[rows], assembly, omega, follow, centre, half)
+    for c, d in enumerate(rows):
+        if np.isnan(margin[d]) or best[c] < margin[d]:
+            margin[d], step[d], angle[d] = best[c], best_step[c], np.mod(best_angle[c], 2.0 * np.pi)
+    return margin, step, angle
+
+
+def _zoom_starts(mechanism: Mechanism, theta, step_margin):
+    """Where :func:`refine_margin` zooms in: the design (row), the step followed and the sampled angle of each.
+
+    Each sampled minimum of the smallest margin is followed once per circle step: near one step's tangency a
+    later step's margin can dip below zero between two samples while staying above the smallest margin at both
+    (tests/test_numerics.py). Each step's own sampled minima are followed too, where the smallest margin hides
+    them (another step is the smallest at the neighbouring samples, so it shows no curvature there)."""
+    none = (np.zeros(0, dtype=int), np.zeros(0, dtype=int), np.zeros(0))
     circles = np.flatnonzero([s.kind == "circle" for s in mechanism.steps])
     if circles.size == 0:
-        return margin, step, angle
+        return none
     per_step = step_margin[:, :, circles] if step_margin.ndim == 3 else None
     smallest = per_step.min(axis=2) if per_step is not None else step_margin  # NaN (an earlier step failed) stays
     with np.errstate(invalid="ignore"):
         on_grid = np.all(smallest >= MARGIN_TOL, axis=1) & (np.min(smallest, axis=1) < REFINE_BELOW)
     designs = np.flatnonzero(on_grid)
-    # each sampled minimum of the smallest margin is followed once per circle step: near one step's tangency a
-    # later step's margin can dip below zero between two samples while staying above the smallest margin at both
-    # (tests/test_numerics.py); and each step's own sampled minima are followed too, where the smallest margin
-    # hides them (another step is the smallest at the neighbouring samples, so it shows no curvature there)
     which, at = np.nonzero(_sampled_minima(smallest[designs]))
-    rows, follow = np.repeat(designs[which], circles.size), np.tile(circles, which.size)
-    centre = np.repeat(np.asarray(theta, dtype=float)[at], circles.size)
-    if per_step is not None:
-        for c, n in enumerate(circles):
-            which, at = np.nonzero(_sampled_minima(per_step[designs, :, c]))
-            rows, follow = np.append(rows, designs[which]), np.append(follow, np.full(which.size, n))
-            centre = np.append(centre, np.asarray(theta, dtype=float)[at])
-    if rows.size == 0:
-        return margin, step, angle
-    half = np.full(centre.size, 2.0 * np.pi / theta.size)  # the bracket [θ_i - Δθ, θ_i + Δθ]
+    rows, follow, centre = [np.repeat(designs[which], circles.size)], [np.tile(circles, which.size)], []
+    centre.append(np.repeat(theta[at], circles.size))
+    for c, n in enumerate(circles if per_step is not None else ()):
+        which, at = np.nonzero(_sampled_minima(per_step[designs, :, c]))
+        rows.append(designs[which])
+        follow.append(np.full(which.size, n))
+        centre.append(theta[at])
+    return np.concatenate(rows), np.concatenate(follow), np.concatenate(centre)
+
+
+def _zoom(mechanism: Mechanism, lengths, assembly: str, omega: float, follow, centre, half):
+    """Follow step ``follow[i]``'s minimum from ``centre[i]`` ± ``half[i]`` inwards, level by level (in place).
+
+    Returns the smallest margin of any step seen on the way, its step and its angle, per start."""
     offsets = np.linspace(-1.0, 1.0, _ZOOM_POINTS)
     best = np.full(centre.size, np.inf)  # the smallest margin of any step seen, where, and its step
     best_step, best_angle = np.full(centre.size, -1), np.full(centre.size, np.nan)
     active = np.arange(centre.size)
     while active.size:
         grid = centre[active, None] + half[active, None] * offsets[None, :]
-        kin = solve(mechanism, lengths[rows[active]], assembly, grid, omega)
+        kin = solve(mechanism, lengths[active], assembly, grid, omega)
         values = np.where(np.isnan(kin.step_margin), np.inf, kin.step_margin)  # NaN: an earlier step failed
         k = np.arange(active.size)
         worst = values.min(axis=2)
@@ -301,10 +320,7 @@ def refine_margin(mechanism: Mechanism, lengths, assembly: str, theta, omega: fl
         with np.errstate(invalid="ignore"):
             going = (best[active] >= MARGIN_TOL) & (low - MARGIN_TOL < curve) & (half[active] >= _ZOOM_XTOL)
         active = active[going]
-    for c, d in enumerate(rows):
-        if np.isnan(margin[d]) or best[c] < margin[d]:
-            margin[d], step[d], angle[d] = best[c], best_step[c], np.mod(best_angle[c], 2.0 * np.pi)
-    return margin, step, angle
+    return best, best_step, best_angle
 
 
 def _sampled_minima(m):
