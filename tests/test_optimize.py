@@ -1,10 +1,12 @@
 """The optimisation study: determinism, exact resume, finite values for pymoo, the front's properties, bad options."""
 
+import ast
 import json
 import os
 import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -139,7 +141,7 @@ def test_resume_after_a_kill_in_the_random_search_or_before_the_final_save(tmp_p
     _same_front(tiny_result, resumed)
     assert resumed.summary()["front"] == tiny_result.summary()["front"]
     # killed after the last generation was saved but before the run was marked finished
-    ckpt, real = tmp_path / "final", opt._save_seed
+    ckpt, real = tmp_path / "final", opt.checkpoint.save_seed
 
     def save(path, key, tape, state, done):
         if done:
@@ -147,7 +149,7 @@ def test_resume_after_a_kill_in_the_random_search_or_before_the_final_save(tmp_p
         real(path, key, tape, state, done)
 
     with monkeypatch.context() as m:
-        m.setattr(opt, "_save_seed", save)
+        m.setattr(opt.checkpoint, "save_seed", save)
         with pytest.raises(KeyboardInterrupt):
             opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, progress=False)
     meta, _ = study_io.load_arrays(ckpt / "floor-0.85-seed-0.npz")
@@ -412,21 +414,21 @@ def test_cli_writes_every_output(tmp_path, capsys):
 
 
 BAD = [
-    (["--pop", "3"], "'--pop' option of optimize must be an integer >= 4; got 3"),
-    (["--gens", "0"], "'--gens'"),
-    (["--seeds", "0"], "'--seeds'"),
-    (["--samples", "0"], "'--samples'"),
-    (["--seed", "-1"], "'--seed'"),
-    (["--floor", "-0.1"], "'--floor'"),
-    (["--floor", "nan"], "'--floor'"),
-    (["--weight", "1.5"], "'--weight'"),
-    (["--box", "1.2"], "'--box'"),
+    (["--pop", "3"], "--pop must be an integer >= 4; got 3"),
+    (["--gens", "0"], "--gens must be an integer >= 1"),
+    (["--seeds", "0"], "--seeds must be"),
+    (["--samples", "0"], "--samples must be"),
+    (["--seed", "-1"], "--seed must be"),
+    (["--floor", "-0.1"], "--floor must be a number in [0, 2]"),
+    (["--floor", "nan"], "--floor must be"),
+    (["--weight", "1.5"], "--weight must be"),
+    (["--box", "1.2"], "--box must be a number in (0, 1) [-]; got 1.2"),
     (["--clearance-floors", "0.9,x"], "'--clearance-floors'"),
-    (["--clearance-floors", "3"], "'--clearance-floors'"),
-    (["--variables", "b,z"], "'--variables'"),
-    (["--fixed", "q"], "'--fixed'"),
-    (["--variables", "b", "--fixed", "a"], "'--fixed'"),
-    (["--fixed", "a,b,c,d,e,f,g,h,i,j,k,l,m"], "'--fixed'"),
+    (["--clearance-floors", "3"], "--clearance-floors must be"),
+    (["--variables", "b,z"], "--variables must be link names of 'jansen'"),
+    (["--fixed", "q"], "--fixed must be"),
+    (["--variables", "b", "--fixed", "a"], "--fixed must be"),
+    (["--fixed", "a,b,c,d,e,f,g,h,i,j,k,l,m"], "--fixed must be"),
     (["--wear", "median"], "invalid choice"),
     (["--assembly", "upside-down"], "Unknown assembly mode"),
     (["--angles", "4"], "'--angles'"),
@@ -453,16 +455,20 @@ def test_a_baseline_that_does_not_assemble_is_rejected(tmp_path, capsys):
 
 
 def test_config_rejects_bad_python_values():
-    with pytest.raises(InvalidInputError, match="'--wear'"):
+    with pytest.raises(InvalidInputError, match="'wear'") as error:
         opt.StudyConfig(wear="median")
+    assert error.value.parameter == "wear" and "--" not in str(error.value)  # the library names no CLI flag
     with pytest.raises(InvalidInputError, match="'weights'"):
         opt.StudyConfig(weights=(0.3, 2.0))
     with pytest.raises(InvalidInputError, match="'reference_point'"):
         opt.StudyConfig(reference_point=(1.1,))
     with pytest.raises(InvalidInputError, match="'sigma'"):
         opt.StudyConfig(sigma=0.0)
-    with pytest.raises(InvalidInputError, match="'--pop'"):
+    with pytest.raises(InvalidInputError, match="'pop'"):
         opt.StudyConfig(pop=True)
+    with pytest.raises(InvalidInputError, match=r"The 'box' setting must be a number in \(0, 1\)") as error:
+        opt.StudyConfig(box=1.0)  # the one check of a box half-width: the design space's
+    assert error.value.parameter == "box"
     with pytest.raises(InvalidInputError, match="'settings'"):
         opt.StudyConfig(settings={"angles": 60})
 
@@ -484,3 +490,90 @@ def test_nearest_dominating_design_is_the_smallest_change_that_dominates(paper_p
     # design 4 changes least but does not dominate (f1 > 1); design 2 (5 %) is the nearest that does
     assert near["design"] == "D2"
     assert near["max_link_change"] == pytest.approx(0.05) and near["wear_reduction"] == pytest.approx(0.2)
+
+
+# ------------------------------------------------------------------------------- the algorithm as configuration
+PAPER_ALGORITHM = (
+    "pymoo NSGA2, SBX(eta=15, prob=0.9), PM(eta=20), eliminate_duplicates=True; the initial population counts as "
+    "generation 1"
+)
+"""``settings.algorithm`` of summary.json as the study wrote it before the algorithm was configuration."""
+
+
+def test_the_default_algorithm_is_described_as_before(tiny_result):
+    assert tiny_result.summary()["settings"]["algorithm"] == PAPER_ALGORITHM
+    assert {run.algorithm for run in tiny_result.main.runs} == {PAPER_ALGORITHM}
+
+
+def test_the_algorithm_record_is_read_from_the_pymoo_objects():
+    from pymoo.core.variable import Real
+
+    spec = opt.AlgorithmSpec()
+    algorithm = opt.build_algorithm(spec, np.zeros((4, 2)))
+    assert opt.describe_algorithm(algorithm, spec) == PAPER_ALGORITHM
+    algorithm.mating.crossover.eta = Real(7.5)  # what the object holds is what is recorded
+    assert "SBX(eta=7.5, prob=0.9)" in opt.describe_algorithm(algorithm, spec)
+
+
+def test_a_configured_crossover_is_what_runs_and_what_summary_json_records():
+    spec = opt.AlgorithmSpec(crossover=opt.OperatorSpec("SBX", {"eta": 10, "prob": 0.8}))
+    res = opt.run_optimization("jansen", assembly="paper", config=tiny(seeds=1, algorithm=spec), progress=False)
+    recorded = res.summary()["settings"]["algorithm"]
+    assert recorded == PAPER_ALGORITHM.replace("SBX(eta=15, prob=0.9)", "SBX(eta=10, prob=0.8)")
+    assert [run.algorithm for run in res.main.runs] == [recorded]
+
+
+@pytest.mark.parametrize(
+    "spec, parameter",
+    [
+        (lambda: opt.AlgorithmSpec(crossover=opt.OperatorSpec("SBX", {"etaa": 3})), "crossover"),
+        (lambda: opt.AlgorithmSpec(mutation=opt.OperatorSpec("BitflipMutation")), "mutation"),
+        (lambda: opt.AlgorithmSpec(name="MOEAD"), "algorithm"),
+        (lambda: opt.AlgorithmSpec(eliminate_duplicates="yes"), "eliminate_duplicates"),
+        (lambda: opt.OperatorSpec("SBX", {"eta": float("nan")}), "params"),
+        (lambda: opt.StudyConfig(algorithm="NSGA2"), "algorithm"),
+    ],
+)
+def test_a_bad_algorithm_spec_is_refused_when_it_is_made(spec, parameter):
+    with pytest.raises(InvalidInputError) as error:
+        spec()
+    assert error.value.parameter == parameter and str(error.value).count("\n") == 0
+
+
+# ------------------------------------------------------------------------------------------- the package
+PACKAGE = Path(opt.__file__).parent
+
+
+def test_the_package_has_small_modules_and_short_functions():
+    long = []
+    for path in sorted(PACKAGE.glob("*.py")):
+        text = path.read_text()
+        if text.count("\n") > 400:
+            long.append(f"{path.name}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                if node.end_lineno - first + 1 > 60:
+                    long.append(f"{path.name}: {node.name} has {node.end_lineno - first + 1} lines")
+    assert not long
+
+
+def test_the_study_imports_nothing_from_the_report_layer():
+    imports = []
+    for path in sorted(PACKAGE.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                module = "." * node.level + (node.module or "")
+                imports += [f"{path.name}: {module}"] if "report" in module else []
+            elif isinstance(node, ast.Import):
+                imports += [f"{path.name}: {a.name}" for a in node.names if "report" in a.name]
+    assert not imports
+
+
+def test_write_outputs_writes_data_files_and_the_report_layer_draws(tmp_path, tiny_result):
+    from linkwear.report.figures_optimize import write_figures
+
+    assert set(opt.write_outputs(tiny_result, tmp_path)) == set(opt.DATA_FILES)
+    assert not list(tmp_path.glob("*.png"))
+    figures = {f"{stem}.{ext}" for stem in ("pareto", "convergence") for ext in ("png", "pdf")}
+    assert set(write_figures(tiny_result, tmp_path)) == figures

@@ -6,8 +6,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import validate
 from .errors import InvalidInputError
 from .mechanism import Mechanism, load_mechanism
+
+
+def check_box(fraction) -> float:
+    """The box half-width ``fraction`` [-] relative to each baseline length, checked to lie in (0, 1).
+
+    The one check of a box half-width (:class:`DesignSpace`, the optimisation study's configuration); the error
+    names the parameter ``box``.
+    """
+    return validate.real("box", fraction, low=0.0, high=1.0, open_low=True, open_high=True, unit="-")
 
 
 @dataclass(frozen=True)
@@ -47,8 +57,7 @@ class DesignSpace:
                 )
         if len(set(names)) != len(names) or not names:
             raise InvalidInputError(f"The design variables must be distinct link names; got {list(names)!r}.")
-        if isinstance(fraction, bool) or not (0.0 < float(fraction) < 1.0):
-            raise InvalidInputError(f"The box half-width must be a fraction in (0, 1); got {fraction!r}.")
+        fraction = check_box(fraction)
         base = mech.default_lengths() if baseline is None else np.asarray(baseline, dtype=float)
         idx = [mech.length_names.index(n) for n in names]
         return cls(mech, names, base[idx] * (1 - fraction), base[idx] * (1 + fraction), base)

@@ -12,7 +12,24 @@ from ..execution import DEFAULT_CHUNK, Executor
 from ..units import rev_s_to_rad_s
 
 
-PARAMETER_FLAGS = {"angles": "--angles", "load": "--load", "box": "--box", "seed": "--seed", "method": "--method"}
+PARAMETER_FLAGS = {
+    "angles": "--angles",
+    "load": "--load",
+    "box": "--box",
+    "seed": "--seed",
+    "method": "--method",
+    # the optimisation study's settings (linkwear.studies.optimize.StudyConfig)
+    "pop": "--pop",
+    "gens": "--gens",
+    "seeds": "--seeds",
+    "samples": "--samples",
+    "floor": "--floor",
+    "clearance_floors": "--clearance-floors",
+    "weight": "--weight",
+    "wear": "--wear",
+    "variables": "--variables",
+    "fixed": "--fixed",
+}
 """Library parameters (as named in :class:`~linkwear.errors.InvalidInputError`) that a command-line flag sets in
 the same unit; the CLI names the flag in their messages (:func:`flag_message`)."""
 

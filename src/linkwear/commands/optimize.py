@@ -10,6 +10,7 @@ from ..mechanism import load_mechanism
 from ..report.tables import text_table
 from ..studies import io as study_io
 from ..studies import optimize as study
+from ..wear import WEAR_FORMS
 from .common import (
     add_design_options,
     add_executor_options,
@@ -44,7 +45,7 @@ def register(subparsers):
         help="clearance floors re-optimised for the floors study (default 0.85,0.90,0.95; 'none')",
     )
     g.add_argument("--weight", type=float, metavar="W", help="flatness weight of f1; ripple gets 1-W (default 0.5)")
-    g.add_argument("--wear", choices=study.WEAR_FORMS, default=None, help="total-wear form of f2 (default mean)")
+    g.add_argument("--wear", choices=WEAR_FORMS, default=None, help="total-wear form of f2 (default mean)")
     g.add_argument("--variables", metavar="NAMES", help="comma-separated links that vary (default: all but --fixed)")
     g.add_argument("--fixed", metavar="NAMES", help="comma-separated links held fixed (default: frame and crank)")
     g.add_argument("--box", type=float, metavar="FRACTION", help="box half-width about the baseline (default 0.30)")
@@ -86,8 +87,6 @@ def _floors(text):
 def config_from(args) -> study.StudyConfig:
     """The StudyConfig the options ask for: explicit options win over ``--quick``, which wins over the paper's."""
     angles = args.angles if args.angles is not None else (study.QUICK_ANGLES if args.quick else 361)
-    if isinstance(angles, int) and angles < 8:
-        raise InvalidInputError(f"The '--angles' option of optimize must be an integer >= 8; got {angles!r}.")
     values = {
         "seeds": args.seeds,
         "pop": args.pop,
@@ -139,6 +138,9 @@ def cmd_optimize(args) -> int:
                 log=_log,
             )
         study.write_outputs(result, out)
+        from ..report.figures_optimize import write_figures  # matplotlib only when a study has run
+
+        write_figures(result, out)
     print(summary_text(result.summary(), out))
     return 0
 

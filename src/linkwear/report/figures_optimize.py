@@ -6,8 +6,14 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import io as _bytes  # noqa: E402
+from pathlib import Path  # noqa: E402
+
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from ..studies import io  # noqa: E402
+from ..studies.optimize.criteria import hypervolume  # noqa: E402
 
 _SEED_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">")
 
@@ -87,8 +93,6 @@ def plot_convergence(result, ax=None):
     -------
     matplotlib Axes
     """
-    from ..studies.optimize import hypervolume
-
     ax = _axes(ax)
     for run in result.main.runs:
         ax.plot(run.history[:, 1], run.history[:, 2], lw=1.5, label=f"seed {run.seed}")
@@ -109,4 +113,24 @@ def close(fig):
     plt.close(fig)
 
 
-__all__ = ["close", "plot_convergence", "plot_pareto"]
+FIGURES = (("pareto", plot_pareto), ("convergence", plot_convergence))
+"""The figures of one optimisation study, by file stem."""
+
+
+def write_figures(result, out_dir) -> dict:
+    """Draw the study's figures into ``out_dir`` atomically: ``pareto.png``/``.pdf`` and ``convergence.png``/``.pdf``
+    (150 dpi, reproducible metadata); returns ``{name: path}``."""
+    out, paths = Path(out_dir), {}
+    for name, plot in FIGURES:
+        fig = plot(result).figure
+        for ext in ("png", "pdf"):
+            buffer = _bytes.BytesIO()
+            meta = {"CreationDate": None} if ext == "pdf" else {"Software": None}
+            fig.savefig(buffer, format=ext, dpi=150, bbox_inches="tight", metadata=meta)
+            paths[f"{name}.{ext}"] = out / f"{name}.{ext}"
+            io.write_bytes(paths[f"{name}.{ext}"], buffer.getvalue())
+        close(fig)
+    return paths
+
+
+__all__ = ["close", "plot_convergence", "plot_pareto", "write_figures"]

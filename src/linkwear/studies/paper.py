@@ -408,6 +408,9 @@ def _stage_optimize(ctx: Context, mode: str) -> list:
                                   checkpoint_dir=folder / "checkpoints", resume=ctx.resume, progress=False,
                                   log=ctx.log)  # fmt: skip
     paths = [Path(p) for p in opt.write_outputs(result, folder).values()]
+    from ..report.figures_optimize import write_figures  # the study draws nothing: the report layer does (issue 13)
+
+    paths += [Path(p) for p in write_figures(result, folder).values()]
     record = result.summary()
     record["front_rows"] = opt.family_rows(result.space, result.front, result.baseline, result.seeds["runs"])
     rep = record["representative"]
