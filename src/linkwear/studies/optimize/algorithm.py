@@ -112,7 +112,8 @@ def describe_algorithm(algorithm, spec: AlgorithmSpec) -> str:
 
 
 def _operator(operator, spec: OperatorSpec) -> str:
-    values = ", ".join(f"{key}={_text(getattr(operator, key))}" for key, _ in spec.params)
+    # a parameter pymoo keeps under another name is shown as the spec gives it
+    values = ", ".join(f"{key}={_text(getattr(operator, key, given))}" for key, given in spec.params)
     return f"{type(operator).__name__}({values})"
 
 
