@@ -199,18 +199,31 @@ def run_optimization(
         main if cf == config.floor else _optimize_floors(ctx, (config.floor, cf, config.floor))
         for cf in config.clearance_floors
     )
-    rnd = random_search(
-        ctx.problem(config.floors),
-        config.samples,
-        seeds["random"],
-        checkpoint=ctx.path("random.npz"),
-        resume=resume,
-        fingerprint={**ctx.fingerprint, "random": int(seeds["random"])},
-        progress="random search" if progress else None,
+    return OptimizationResult(
+        mechanism=mech,
+        assembly=mode,
+        config=config,
+        space=space,
+        seeds=seeds,
+        baseline=baseline,
+        main=main,
+        floors=floors,
+        random=_random_search(ctx, seeds["random"]),
+        settings=_ran(record, main, floors),
+        executor=executor.describe(),
     )
-    found = {"main": main, "floors": floors, "random": rnd, "executor": executor.describe()}
-    study = {"mechanism": mech, "assembly": mode, "config": config, "space": space, "seeds": seeds}
-    return OptimizationResult(**study, baseline=baseline, settings=_ran(record, main, floors), **found)
+
+
+def _random_search(ctx: _Context, seed: int) -> RandomSearch:
+    return random_search(
+        ctx.problem(ctx.config.floors),
+        ctx.config.samples,
+        seed,
+        checkpoint=ctx.path("random.npz"),
+        resume=ctx.resume,
+        fingerprint={**ctx.fingerprint, "random": int(seed)},
+        progress="random search" if ctx.progress else None,
+    )
 
 
 def _ran(record: dict, main: FloorRun, floors: tuple) -> dict:
