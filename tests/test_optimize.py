@@ -524,12 +524,11 @@ def test_a_configured_crossover_is_what_runs_and_what_summary_json_records():
 
 
 def test_resume_refuses_checkpoints_of_another_algorithm(tmp_path):
-    ckpt = tmp_path / "checkpoints"
-    opt.run_optimization("jansen", assembly="paper", config=tiny(seeds=1, gens=2), checkpoint_dir=ckpt, progress=False)
+    where = {"assembly": "paper", "checkpoint_dir": tmp_path / "checkpoints", "progress": False}
+    opt.run_optimization("jansen", config=tiny(seeds=1, gens=2), **where)
     other = opt.AlgorithmSpec(mutation=opt.OperatorSpec("PM", {"eta": 5}))
-    config = tiny(seeds=1, gens=2, algorithm=other)
     with pytest.raises(InvalidInputError, match=r"other settings: .*algorithm"):
-        opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, resume=True, progress=0)
+        opt.run_optimization("jansen", config=tiny(seeds=1, gens=2, algorithm=other), resume=True, **where)
 
 
 @pytest.mark.parametrize(
