@@ -408,7 +408,9 @@ def _stage_optimize(ctx: Context, mode: str) -> list:
                                   checkpoint_dir=folder / "checkpoints", resume=ctx.resume, progress=False,
                                   log=ctx.log)  # fmt: skip
     paths = [Path(p) for p in opt.write_outputs(result, folder).values()]
-    from ..report.figures_optimize import write_figures  # the study draws nothing: the report layer does (issue 13)
+    # issue 13 layering hook: the optimisation study no longer draws; until the recipe's figure stages move to the
+    # report layer, this stage asks it for pareto/convergence (the same files as before, copied by _stage_figures)
+    from ..report.figures_optimize import write_figures
 
     paths += [Path(p) for p in write_figures(result, folder).values()]
     record = result.summary()
