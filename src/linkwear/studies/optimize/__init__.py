@@ -36,6 +36,7 @@ The package, from the bottom up (each module imports only those above it):
 =================  ==========================================================================================
 """
 
+from ...wear import WEAR_FORMS  # defined in linkwear.wear only; importable from here as before
 from .algorithm import AlgorithmSpec, OperatorSpec, build_algorithm, describe_algorithm
 from .checkpoint import RANDOM_FORMAT, SEED_FORMAT, read_checkpoint
 from .configuration import (
@@ -121,6 +122,7 @@ __all__ = [
     "SEED_FORMAT",
     "SeedRun",
     "StudyConfig",
+    "WEAR_FORMS",
     "baseline_dominated",
     "baseline_metrics",
     "build_algorithm",
