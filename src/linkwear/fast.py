@@ -380,19 +380,8 @@ def _assembly_edges(mech, lengths, assembly, settings, summary, trace):
     from . import kinematics
 
     ok, margin = summary["ok"], summary["margin"]
-    with np.errstate(invalid="ignore"):
-        ok &= margin >= kinematics.MARGIN_TOL
-        near = np.flatnonzero(ok & (margin < kinematics.REFINE_BELOW))
-    if near.size:
-        theta = kinematics.crank_angles(settings.angles)
-        if trace is not None:
-            step_margin = trace["step_margin"][near]
-        else:
-            step_margin = _grid_margins(mech, lengths[near], assembly, theta)
-        fails, refined, _, _ = kinematics.between_grid_failure(mech, lengths[near], assembly, theta,
-                                                               settings.omega, step_margin)  # fmt: skip
-        ok[near[fails]] = False
-        margin[near[fails]] = refined[fails]
+    traced = None if trace is None else trace["step_margin"]
+    _between_grid(mech, lengths, assembly, kinematics.crank_angles(settings.angles), settings.omega, ok, margin, traced)
     for name, value in summary.items():
         if name not in ("ok", "margin"):
             value[~ok] = np.nan
@@ -595,17 +584,34 @@ def assembly_margin(mech: Mechanism, lengths: np.ndarray, assembly: str, angles:
     args = (theta, _lanes_last(ground), radius, _lanes_last(steps), i["ground"], i["crank"], f["crank"],
             i["step_kind"], i["step_p"], f["step_sign"], ok, margin)  # fmt: skip
     _run_threads(fast_batch.margin_kernel, args, n_design, ("the assembly-margin kernel", MARGIN_SECONDS))
+    _between_grid(mech, lengths, assembly, theta, 1.0, ok, margin)
+    return ok, margin
+
+
+_REFINE_CHUNK = 256
+"""Designs whose step margins are held at once by :func:`_between_grid` (8 x angles x steps bytes each)."""
+
+
+def _between_grid(mech, lengths, assembly, theta, omega, ok, margin, traced=None):
+    """evaluate's rules at the edge of assembly, in place on ``ok`` and ``margin`` (n_design,): a margin of at least
+    :data:`~linkwear.kinematics.MARGIN_TOL`, and assembly between the grid angles for the designs whose margin is
+    below :data:`~linkwear.kinematics.REFINE_BELOW`, from their step margins (``traced``, or the compiled positions
+    kernel), :data:`_REFINE_CHUNK` designs at a time."""
     from . import kinematics
 
     with np.errstate(invalid="ignore"):
-        ok &= margin >= kinematics.MARGIN_TOL  # the rules of evaluate: a margin tolerance ...
+        ok &= margin >= kinematics.MARGIN_TOL
         near = np.flatnonzero(ok & (margin < kinematics.REFINE_BELOW))
-    if near.size:  # ... and assembly between the grid angles
-        fails, refined, _, _ = kinematics.between_grid_failure(mech, lengths[near], assembly, theta, 1.0,
-                                                               _grid_margins(mech, lengths[near], assembly, theta))
-        ok[near[fails]] = False
-        margin[near[fails]] = refined[fails]
-    return ok, margin
+    for start in range(0, near.size, _REFINE_CHUNK):
+        these = near[start : start + _REFINE_CHUNK]
+        if traced is not None:
+            step_margin = traced[these]
+        else:
+            step_margin = _grid_margins(mech, lengths[these], assembly, theta)
+        fails, refined, _, _ = kinematics.between_grid_failure(mech, lengths[these], assembly, theta, omega,
+                                                               step_margin)  # fmt: skip
+        ok[these[fails]] = False
+        margin[these[fails]] = refined[fails]
 
 
 def _lanes_last(array):

@@ -124,6 +124,19 @@ def parse_expr(value, *, where: str, known: set) -> Expr:
         tree = ast.parse(text, mode="eval")
     except (SyntaxError, ValueError, MemoryError, RecursionError):
         raise InvalidInputError(f"{where} is not a valid expression; got {_short(text)}.") from None
+    names = _check_nodes(tree, text, where)
+    _mark_names(tree)
+    _check_units(tree, text, where)
+    unknown = sorted(names - known)
+    if unknown:
+        raise InvalidInputError(
+            f"{where} uses unknown length {unknown[0]!r}; known lengths are {', '.join(sorted(known))}."
+        )
+    return Expr(text=text, tree=tree, names=frozenset(names))
+
+
+def _check_nodes(tree, text: str, where: str) -> set:
+    """Only numbers, length names, + - * / and parentheses, nested at most :data:`MAX_EXPR_DEPTH` deep; the names."""
     names = set()
     for node, depth in _walk_with_depth(tree):
         if depth > MAX_EXPR_DEPTH:
@@ -143,7 +156,11 @@ def parse_expr(value, *, where: str, known: set) -> Expr:
                 raise InvalidInputError(f"{where} may only use + - * / and parentheses; got {_short(text)}.")
         elif not isinstance(node, (ast.Expression, ast.Load, ast.operator, ast.unaryop)):
             raise InvalidInputError(f"{where} may only use + - * / and parentheses; got {_short(text)}.")
-    _mark_names(tree)
+    return names
+
+
+def _check_units(tree, text: str, where: str):
+    """The expression is a length: no product or quotient of two lengths, no division by a length or by zero."""
     for node in ast.walk(tree):
         if not isinstance(node, ast.BinOp) or not isinstance(node.op, (ast.Mult, ast.Div)):
             continue
@@ -158,12 +175,6 @@ def parse_expr(value, *, where: str, known: set) -> Expr:
                 divisor = _eval_node(node.right, {})
             if not (math.isfinite(divisor) and divisor != 0):
                 raise InvalidInputError(f"{where} divides by zero; got {_short(text)}.")
-    unknown = sorted(names - known)
-    if unknown:
-        raise InvalidInputError(
-            f"{where} uses unknown length {unknown[0]!r}; known lengths are {', '.join(sorted(known))}."
-        )
-    return Expr(text=text, tree=tree, names=frozenset(names))
 
 
 def _check_number(value, where):

@@ -503,19 +503,9 @@ def verify(
     mech = load_mechanism(mechanism)
     settings = settings or Settings()
     _check_steps(steps_per_cycle, step_size, settle_cycles)
-    lengths = mech.default_lengths() if lengths is None else np.asarray(lengths, dtype=float)
-    if lengths.ndim > 1 and lengths.shape[0] != 1:
-        raise InvalidInputError(f"verify checks one design at a time; got lengths of shape {lengths.shape}.")
-    ev = evaluate(mech, lengths, assembly=assembly, settings=settings, strict=True)
+    ev = evaluate(mech, _one_design(mech, lengths), assembly=assembly, settings=settings, strict=True)
     model = rigid_model(mech, ev.lengths[0], ev.assembly, settings, ev.stance[0])
-    grid = time_grid(
-        model.period, settings.angles, steps_per_cycle=steps_per_cycle, step_size=step_size, settle_cycles=settle_cycles
-    )
-    if grid.steps_per_cycle > MAX_STEPS_PER_CYCLE:
-        raise InvalidInputError(
-            f"The time step asked of verify gives {grid.steps_per_cycle} steps per revolution; at most "
-            f"{MAX_STEPS_PER_CYCLE} are allowed."
-        )
+    grid = _bounded_grid(model, settings, steps_per_cycle, step_size, settle_cycles)
     sim = simulate(model, grid)
     return Verification(
         mechanism=mech.name,
@@ -534,6 +524,27 @@ def verify(
         wall_s=sim.wall_s,
         exudyn_version=str(exu.__version__),
     )
+
+
+def _one_design(mech, lengths) -> np.ndarray:
+    """The lengths of one design (the mechanism's defaults for None); a batch is refused."""
+    lengths = mech.default_lengths() if lengths is None else np.asarray(lengths, dtype=float)
+    if lengths.ndim > 1 and lengths.shape[0] != 1:
+        raise InvalidInputError(f"verify checks one design at a time; got lengths of shape {lengths.shape}.")
+    return lengths
+
+
+def _bounded_grid(model, settings, steps_per_cycle, step_size, settle_cycles):
+    """:func:`time_grid` for the model, refused if it asks for more than :data:`MAX_STEPS_PER_CYCLE` steps."""
+    grid = time_grid(
+        model.period, settings.angles, steps_per_cycle=steps_per_cycle, step_size=step_size, settle_cycles=settle_cycles
+    )
+    if grid.steps_per_cycle > MAX_STEPS_PER_CYCLE:
+        raise InvalidInputError(
+            f"The time step asked of verify gives {grid.steps_per_cycle} steps per revolution; at most "
+            f"{MAX_STEPS_PER_CYCLE} are allowed."
+        )
+    return grid
 
 
 def _check_steps(steps_per_cycle, step_size, settle_cycles):
