@@ -20,6 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from linkwear.report import paper as recipe_paper
 from linkwear.studies import paper
 
 
@@ -54,7 +55,7 @@ def run(out: Path, *, quick: bool, workers: int | None) -> dict:
         raise SystemExit(f"linkwear reproduce failed with exit status {status}")
     largest = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0  # kB on Linux
     markers = {p.parent.name: json.loads(p.read_text()) for p in (out / "stages").glob("*/done.json")}
-    order = [s.name for s in paper.recipe(paper.RecipeConfig())]
+    order = [s.name for s in recipe_paper.recipe(paper.RecipeConfig())]
     stages = {name: markers[name]["wall_s"] for name in order if name in markers}
     summary = json.loads((out / "summary.json").read_text())
     return {

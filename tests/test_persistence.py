@@ -16,14 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from linkwear import Settings, execution
+from linkwear import Settings, execution, files
 from linkwear.cli import build_parser, interrupted, main
 from linkwear.errors import InvalidInputError
 from linkwear.evaluate import evaluate
 from linkwear.mechanism import load_mechanism
+from linkwear.report import paper as recipe_paper
 from linkwear.studies import io as study_io
 from linkwear.studies import optimize as opt
-from linkwear.studies import paper
+from linkwear.studies import paper, stages
 from linkwear.studies import sensitivity as sens
 from linkwear.studies import tolerance as tol
 
@@ -115,7 +116,7 @@ def test_malicious_pickles_under_every_name_never_run(tmp_path, capsys):
 def test_reproduce_refuses_planted_stage_files(tmp_path, capsys):
     marker, out = tmp_path / "MARKER", tmp_path / "repro"
     argv = ["reproduce", "--quick", "--out", str(out), "--resume"]
-    for stage in paper.recipe(paper.RecipeConfig.quick_settings()):
+    for stage in recipe_paper.recipe(paper.RecipeConfig.quick_settings()):
         for name in ("done.json", "started.json", "result.json", "result.pkl", "result.npz", "checkpoints/a.pkl",
                      "checkpoints/shrink.npz", "checkpoints/representative.npz",
                      "checkpoints/floor-0.85-seed-0.npz"):  # fmt: skip
@@ -141,9 +142,9 @@ def test_every_reader_refuses_malicious_corrupt_and_empty_files(tmp_path):
     real = tmp_path / "real.npz"
     study_io.save_arrays(real, {"x": np.arange(1000.0)}, {"format": "x"})
     truncated = real.read_bytes()[: real.stat().st_size // 2]
-    ctx = paper.Context(out=tmp_path / "r", config=paper.RecipeConfig.quick_settings(), executor=None, resume=True,
+    ctx = stages.Context(out=tmp_path / "r", config=paper.RecipeConfig.quick_settings(), executor=None, resume=True,
                         log=lambda message: None)  # fmt: skip
-    stage = paper.recipe(ctx.config)[0]
+    stage = recipe_paper.recipe(ctx.config)[0]
     folder = ctx.dir(stage.name)
     space = opt.design_space(load_mechanism("jansen"), opt.StudyConfig.quick())
     problem = opt.LinkageProblem(space, opt.Criteria({}, 0.5, (0.85,) * 3), assembly="paper",
@@ -151,8 +152,8 @@ def test_every_reader_refuses_malicious_corrupt_and_empty_files(tmp_path):
     readers = {
         "result.npz": lambda: ctx.objects(stage.name),
         "result.json": lambda: ctx.result(stage.name),
-        "done.json": lambda: paper._is_done(ctx, stage, "x"),
-        "started.json": lambda: paper._prepare(ctx, stage, "x"),
+        "done.json": lambda: stages.is_done(ctx, stage, "x"),
+        "started.json": lambda: stages.prepare(ctx, stage, "x"),
         "blocks.npz": lambda: sens.evaluate_blocks("jansen", np.ones((1, 13)), checkpoint=folder / "blocks.npz"),
         "seed.npz": lambda: opt.run_seed(problem, np.ones((4, space.n_var)), seed=1, gens=1, resume=True,
                                          checkpoint=folder / "seed.npz"),
@@ -494,23 +495,23 @@ def test_reproduce_never_empties_a_stage_folder_through_a_link(tmp_path, monkeyp
     victim.mkdir()
     (victim / "thesis.tex").write_text("years of work")
     config = paper.RecipeConfig.quick_settings()
-    first = paper.recipe(config)[0]
+    first = recipe_paper.recipe(config)[0]
     ran = []
     stub = dataclasses.replace(first, run=lambda c, m: ran.append(1) or [])
-    monkeypatch.setattr(paper, "recipe", lambda config: [stub])
+    monkeypatch.setattr(recipe_paper, "recipe", lambda config: [stub])
     out = tmp_path / "repro"
     (out / "stages").mkdir(parents=True)
     (out / "stages" / first.name).symlink_to(victim, target_is_directory=True)
     with pytest.raises(study_io.ResultsFileError, match="symbolic link"):
-        paper.reproduce(out, config=config)
+        recipe_paper.reproduce(out, config=config)
     assert sorted(os.listdir(victim)) == ["thesis.tex"] and not ran
     # a link as an item of a stage folder (the library's own _prepare): the link goes, never what it points to
     (out / "stages" / first.name).unlink()
-    ctx = paper.Context(out=out, config=config, executor=None, resume=False, log=None)
+    ctx = stages.Context(out=out, config=config, executor=None, resume=False, log=None)
     ctx.dir(first.name).mkdir(parents=True)
     (ctx.dir(first.name) / "figures").symlink_to(victim, target_is_directory=True)
     (ctx.dir(first.name) / "notes").symlink_to(victim / "thesis.tex")
-    paper._prepare(ctx, first, "x")
+    stages.prepare(ctx, first, "x")
     assert sorted(os.listdir(ctx.dir(first.name))) == ["started.json"]
     assert (victim / "thesis.tex").read_text() == "years of work"
 
@@ -532,7 +533,7 @@ def test_a_stage_result_names_only_built_in_mechanisms(tmp_path, jansen):
 
 def _stub_recipe(monkeypatch, summary: dict) -> list:
     """Replace the recipe by one stage that writes ``summary`` as summary.json; returns the list of its runs."""
-    first = paper.recipe(paper.RecipeConfig.quick_settings())[0]
+    first = recipe_paper.recipe(paper.RecipeConfig.quick_settings())[0]
     ran = []
 
     def run(ctx, mode):
@@ -541,7 +542,7 @@ def _stub_recipe(monkeypatch, summary: dict) -> list:
         return [ctx.out / "summary.json"]
 
     stub = dataclasses.replace(first, name="report", run=run, deps=())
-    monkeypatch.setattr(paper, "recipe", lambda config: [stub])
+    monkeypatch.setattr(recipe_paper, "recipe", lambda config: [stub])
     return ran
 
 
@@ -716,7 +717,7 @@ def test_fingerprints_of_large_files_are_computed_in_chunks(tmp_path):
 
 
 def test_a_json_record_larger_than_any_linkwear_writes_is_refused_unparsed(tmp_path, monkeypatch):
-    monkeypatch.setattr(study_io, "JSON_LIMIT", 2**20, raising=False)
+    monkeypatch.setattr(files, "JSON_LIMIT", 2**20)
     path = tmp_path / "done.json"
     path.write_text("[" + "0," * 2**20 + "0]")  # valid JSON: parsed, a million ints (in a real attack, billions)
     with pytest.raises(study_io.ResultsFileError, match="larger than any linkwear record"):

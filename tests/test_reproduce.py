@@ -22,14 +22,14 @@ from PIL import Image
 from linkwear import verify
 from linkwear.cli import main
 from linkwear.execution import Executor
-from linkwear.report.figures_paper import figure_torque_check
 from linkwear.report import drawing
+from linkwear.report import paper as recipe_paper
+from linkwear.report.figures_paper import figure_torque_check
 from linkwear.report.html import render_report
 from linkwear.report.latex import Table, to_csv, to_latex
 from linkwear.studies import io as study_io
-from linkwear.studies import paper
+from linkwear.studies import paper, paper_findings, stages
 from linkwear.studies import paper_claims as pc
-from linkwear.studies import paper_findings
 
 CLAIM_KEYS = ("claim", "paper", "linkwear", "difference", "verdict")
 
@@ -134,9 +134,9 @@ def test_every_file_exists_and_parses(quick, summary):
 
 
 def test_every_figure_and_table_of_the_paper(quick, summary):
-    labels = {label for _, _, label in paper.FIGURES}
+    labels = {label for _, _, label in recipe_paper.FIGURES}
     assert labels == set(PAPER_FIGURES)
-    for stem, _, _ in paper.FIGURES:
+    for stem, _, _ in recipe_paper.FIGURES:
         for mode in ("paper", "strandbeest"):
             assert f"figures/{stem}-{mode}.png" in summary["files"]["figures"]
             assert f"figures/{stem}-{mode}.pdf" in summary["files"]["figures"]
@@ -254,8 +254,8 @@ def test_findings_follow_the_results(quick, summary):
     assert any("up to 4321" in t for t in wrong) and any("only k -2 % does" in t for t in wrong)
     by_id["k_assembly"]["verdict"] = "reproduced"  # a claim that holds is not listed as wrong
     assert len(paper_findings.paper_errors(changed["claims"], changed["findings"])) == len(wrong) - 1
-    page = render_report(changed, [], quick, figures=paper.FIGURES, mode_figures=paper.MODE_FIGURES, gif=paper.GIF,
-                         modes=paper.MODES)  # fmt: skip
+    page = render_report(changed, [], quick, figures=recipe_paper.FIGURES, mode_figures=recipe_paper.MODE_FIGURES,
+                         gif=recipe_paper.GIF, modes=paper.MODES)  # fmt: skip
     assert "duty of 0.777" in _section(page, "id='findings'", "id='claims'")
 
 
@@ -328,7 +328,7 @@ def test_the_same_paper_claims_as_the_tex_macros():
 def test_stage_hash_follows_the_settings():
     base, other = paper.RecipeConfig.quick_settings(), paper.RecipeConfig.quick_settings(seed=1)
     hashes_a, hashes_b = {}, {}
-    for stage in paper.recipe(base):
+    for stage in recipe_paper.recipe(base):
         hashes_a[stage.name] = paper.stage_hash(stage, base, hashes_a)
         hashes_b[stage.name] = paper.stage_hash(stage, other, hashes_b)
     same = {n for n in hashes_a if hashes_a[n] == hashes_b[n]}
@@ -359,7 +359,7 @@ def test_killed_run_resumes_without_redoing_stages(tmp_path, summary):
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     before = _markers(out)
-    assert 3 <= len(before) < len(paper.recipe(paper.RecipeConfig.quick_settings())), "killed mid-run"
+    assert 3 <= len(before) < len(recipe_paper.recipe(paper.RecipeConfig.quick_settings())), "killed mid-run"
     assert not (out / "summary.json").exists()
     assert main(["reproduce", "--quick", "--out", str(out), "--resume"]) == 0
     after = _markers(out)
@@ -385,7 +385,7 @@ def test_verify_stage_without_exudyn(tmp_path, monkeypatch):
         raise verify.MissingDependencyError("The Exudyn cross-check needs the optional package exudyn.")
 
     monkeypatch.setattr(verify, "import_exudyn", missing)
-    ctx = paper.Context(out=tmp_path, config=paper.RecipeConfig.quick_settings(), executor=Executor(), resume=False,
+    ctx = stages.Context(out=tmp_path, config=paper.RecipeConfig.quick_settings(), executor=Executor(), resume=False,
                         log=lambda message: None)  # fmt: skip
     study_io.write_json(ctx.dir("optimize-strandbeest") / "result.json", {"representative": None})
     paper._stage_verify(ctx, "strandbeest")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import shlex
 import sys
 
@@ -106,9 +107,22 @@ def interrupted(argv) -> str:
     return f"interrupted; resume with: {shlex.join(['linkwear', *args])}"
 
 
+def use_agg_backend():
+    """Select matplotlib's non-interactive Agg backend: the command only writes files (never at import).
+
+    If matplotlib is not imported yet, this only sets ``MPLBACKEND``, which it reads when it is: a command that
+    draws nothing does not pay for importing it.
+    """
+    if "matplotlib" in sys.modules:
+        sys.modules["matplotlib"].use("Agg")
+    else:
+        os.environ["MPLBACKEND"] = "Agg"
+
+
 def main(argv=None) -> int:
     """Entry point of the ``linkwear`` console script; returns the exit status."""
     try:
+        use_agg_backend()
         args = build_parser().parse_args(argv)
         return args.func(args)
     except AssemblyError as exc:

@@ -21,3 +21,19 @@ class AssemblyError(LinkwearError):
     def __init__(self, message, failure=None):
         super().__init__(message)
         self.failure = failure
+
+
+def assembly_failure_text(mechanism: str, mode: str, failure: dict | None) -> str:
+    """One line naming where a design does not assemble: its first failing step, crank-angle ranges and margin.
+
+    ``failure`` is what :meth:`linkwear.evaluate.Evaluation.failure` reports (None: the positions are not finite).
+    Plain data in, so the studies and the report say it the same way.
+    """
+    head = f"The design does not assemble as {mechanism!r} in mode {mode!r}"
+    if failure is None:
+        return head + " (its positions are not finite)."
+    ranges = ", ".join(f"{a:.1f}-{b:.1f}" for a, b in failure["angles_deg"])
+    return (
+        f"{head}: step {failure['step']!r} (circle from {failure['from'][0]} and {failure['from'][1]}) fails at "
+        f"crank angles {ranges} deg; assembly margin {failure['margin']:.4f}."
+    )

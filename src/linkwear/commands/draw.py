@@ -9,8 +9,8 @@ from pathlib import Path
 
 from ..errors import InvalidInputError
 from ..evaluate import Settings, evaluate
+from ..files import write_text
 from ..mechanism import load_mechanism, parse_mechanism
-from ..studies.io import write_text
 from ..templates import DEFAULT_TEMPLATE, template_names, template_text
 from .common import add_design_options, check_output_file, default_name, design_lengths
 
@@ -96,6 +96,7 @@ def _gif_megapixels(args) -> float:
 def cmd_draw(args) -> int:
     """Draw the design; exit 1 (with the failing step named) if it does not assemble."""
     from ..report import drawing
+    from ..report.figures import save_figure
 
     _check_draw_options(args)
     mech = load_mechanism(args.mechanism)
@@ -107,7 +108,7 @@ def cmd_draw(args) -> int:
     ev = evaluate(mech, lengths, assembly=mode, settings=Settings(angles=drawing.DRAW_ANGLES))
     index = drawing.angle_index(ev, args.angle)
     ax = drawing.draw_linkage(ev, 0, index, labels=not args.no_labels)
-    drawing.save_figure(ax.figure, out, dpi=args.dpi)
+    save_figure(ax.figure, out, dpi=args.dpi)
     print(f"wrote {out} ({mech.name}, mode {ev.assembly!r}, crank angle {math.degrees(ev.theta[index]):g} deg)")
     if args.gif:
         if _gif_megapixels(args) > NOTICE_GIF_MEGAPIXELS:
@@ -122,12 +123,13 @@ def cmd_draw(args) -> int:
 
 def _draw_all_modes(args, mech, lengths) -> int:
     from ..report import drawing
+    from ..report.figures import save_figure
 
     if args.assembly is not None:
         mech.assembly(args.assembly)  # still reject an unknown mode
     out = check_output_file(args.out or default_name(f"{mech.name}-modes.png"), "--out")
     fig, failures = drawing.draw_modes_side_by_side(mech, lengths, angle_deg=args.angle, labels=not args.no_labels)
-    drawing.save_figure(fig, out, dpi=args.dpi)
+    save_figure(fig, out, dpi=args.dpi)
     print(f"wrote {out} ({mech.name}, modes {', '.join(mech.assemblies)})")
     for message in failures.values():
         print(f"linkwear: {message}", file=sys.stderr)

@@ -57,10 +57,12 @@ def cmd_reproduce(args) -> int:
     config = config_from(args)
     inputs = study_io.command_inputs(vars(args), mechanism=load_mechanism(paper.MECHANISM))
     executor = executor_from(args)
+    from ..report.paper import reproduce  # here, not at the top: every command imports this module (matplotlib)
+
     with study_io.run_folder(args.out, command="reproduce", inputs=inputs, resume=args.resume, force=args.force,
                              log=_log):  # fmt: skip
         with executor:
-            summary = paper.reproduce(args.out, config=config, executor=executor, resume=args.resume)
+            summary = reproduce(args.out, config=config, executor=executor, resume=args.resume)
     counts = ", ".join(f"{n} {verdict}" for verdict, n in summary["verdict_counts"].items())
     out = Path(args.out)
     print(f"linkwear reproduce: {len(summary['claims'])} claims of the paper: {counts}")

@@ -16,12 +16,12 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InvalidInputError
+from ..files import write_csv, write_json
 from ..mechanism import load_mechanism
 from ..studies import io as study_io
 from ..studies import sensitivity as sens
 from ..studies import tolerance as tol
 from ..studies.designs import check_variables, resolve_lengths
-from ..studies.io import write_csv, write_json
 from ..units import m_to_mm, rad_s_to_rev_s, rev_s_to_rad_s
 from .common import (
     DESIGN_HELP,
@@ -350,5 +350,6 @@ def _write_tolerance_csv(out, res, levels):
 
 def _figure(name, result, stem):
     from ..report import figures_sensitivity as figs
+    from ..report.figures import save_figure
 
-    figs.save(getattr(figs, name)(result), str(stem))
+    save_figure(getattr(figs, name)(result), stem, formats=("png", "pdf"))

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import io
 import math
 import re
 from pathlib import Path
 
 from ..errors import InvalidInputError
 from ..evaluate import check_memory
+from ..files import to_json
 from ..mechanism import load_mechanism
 from ..report.tables import text_table
-from ..studies.io import to_json, write_bytes
 from ..verify import MAX_STEPS_PER_CYCLE, STEPS_PER_SAMPLE, import_exudyn, verify
 from .common import (
     add_design_options,
@@ -113,15 +112,10 @@ def _slug(name: str) -> str:
 
 
 def _write_figure(result, path: Path):
-    import matplotlib.pyplot as plt
-
+    from ..report.figures import save_figure
     from ..report.figures_verify import figure_verify
 
-    fig = figure_verify(result)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format=path.suffix.lower()[1:], dpi=150)
-    plt.close(fig)
-    write_bytes(path, buffer.getvalue())
+    save_figure(figure_verify(result), path)
 
 
 def verify_text(record: dict) -> str:

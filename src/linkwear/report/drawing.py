@@ -11,22 +11,18 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib import patches
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from PIL import Image
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-from matplotlib import patches  # noqa: E402
-from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from ..errors import AssemblyError, InvalidInputError  # noqa: E402
-from ..evaluate import Evaluation, Settings, evaluate  # noqa: E402
-from ..mechanism import load_mechanism  # noqa: E402
-from ..studies.io import write_bytes  # noqa: E402
-from ..units import m_to_mm  # noqa: E402
+from ..errors import AssemblyError, InvalidInputError, assembly_failure_text
+from ..evaluate import Evaluation, Settings, evaluate
+from ..files import write_bytes
+from ..mechanism import load_mechanism
+from ..units import m_to_mm
 
 FIGSIZE = (8.0, 6.0)
 """Size of a single drawing [in]; the image is FIGSIZE x dpi pixels."""
@@ -112,15 +108,7 @@ def _check(ev: Evaluation, design: int, theta_index: int | None = None):
 
 def failure_message(ev: Evaluation, design: int = 0) -> str:
     """One line naming the first failing step and its crank-angle ranges (for a design that does not assemble)."""
-    report = ev.failure(design)
-    head = f"The design does not assemble as {ev.mechanism.name!r} in mode {ev.assembly!r}"
-    if report is None:
-        return head + " (its positions are not finite)."
-    ranges = ", ".join(f"{a:.1f}-{b:.1f}" for a, b in report["angles_deg"])
-    return (
-        f"{head}: step {report['step']!r} (circle from {report['from'][0]} and {report['from'][1]}) fails at "
-        f"crank angles {ranges} deg; assembly margin {report['margin']:.4f}."
-    )
+    return assembly_failure_text(ev.mechanism.name, ev.assembly, ev.failure(design))
 
 
 # ------------------------------------------------------------------------------------------ static layer
@@ -639,13 +627,3 @@ def _not_assembled_panel(ax, mech, mode: str, message: str):
     wrapped = detail.replace(" fails at", "\nfails at").replace("; ", ";\n")
     ax.text(0.5, 0.5, "The design does not close\nin this assembly mode:\n\n" + wrapped, ha="center", va="center",
             fontsize=9, color="0.2", linespacing=1.4, transform=ax.transAxes, wrap=True)  # fmt: skip
-
-
-def save_figure(fig: Figure, path, *, dpi: int = 100) -> Path:
-    """Save a figure as PNG (or any format matplotlib knows from the suffix), atomically; returns the path."""
-    _check_int("dpi", dpi, 1)
-    path = Path(path)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format=path.suffix.lstrip(".").lower() or "png", dpi=dpi)
-    write_bytes(path, buffer.getvalue())
-    return path

@@ -2,21 +2,15 @@
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from . import figures
 
 _SEED_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">")
 
 
 def _axes(ax, size=(5.5, 4.5)):
-    if ax is not None:
-        return ax
-    fig, ax = plt.subplots(figsize=size, layout="constrained")
-    return ax
+    return figures.axes(ax, size, layout="constrained")
 
 
 def plot_pareto(result, ax=None):
@@ -106,7 +100,7 @@ def plot_convergence(result, ax=None):
 
 def close(fig):
     """Release a figure made by one of the plot functions."""
-    plt.close(fig)
+    figures.close(fig)
 
 
 __all__ = ["close", "plot_convergence", "plot_pareto"]

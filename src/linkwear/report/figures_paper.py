@@ -10,16 +10,14 @@ from __future__ import annotations
 
 import io
 
-import matplotlib
+import numpy as np
+from matplotlib.patches import Rectangle
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..studies.io import write_bytes  # noqa: E402
-from ..units import m_to_mm  # noqa: E402
-from . import drawing  # noqa: E402
+from ..files import write_bytes
+from ..units import m_to_mm
+from . import drawing
+from .figures import axes as _axes
+from .figures import new_figure
 
 STANCE_SHADE = {"color": "#d62728", "alpha": 0.08, "lw": 0}
 HIGHLIGHT = 5
@@ -54,13 +52,14 @@ def _pin_names(ev) -> list:
 
 def _figure(size, ncols=2, nrows=2, **adjust):
     """A figure with fixed margins (no layout engine: a layout pass costs as much as a draw)."""
-    fig, axes = plt.subplots(nrows, ncols, figsize=size)
+    fig = new_figure(size)
+    grid = fig.subplots(nrows, ncols)
     margins = {"left": 0.1, "right": 0.97, "bottom": 0.08, "top": 0.9, "wspace": 0.45, "hspace": 0.4}
     margins.update(adjust)
     if nrows == 1:
         margins.update(bottom=adjust.get("bottom", 0.12), top=adjust.get("top", 0.82))
     fig.subplots_adjust(**margins)
-    return fig, np.atleast_1d(axes).ravel()
+    return fig, np.atleast_1d(grid).ravel()
 
 
 def _label(ev) -> str:
@@ -91,7 +90,7 @@ def plot_schematic(ev, ax=None, *, angle_deg: float = 30.0):
 # -------------------------------------------------------------------------------------------- kinematics
 def plot_poses(ev, ax=None, *, poses: int = 8):
     """Several poses of the linkage (thin lines) over the foot path, stance part thick."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     mech, pos = ev.mechanism, m_to_mm(ev.pos[0])
     index = {name: n for n, name in enumerate(mech.points)}
     for k in drawing.frame_indices(ev.theta.size, poses):
@@ -112,7 +111,7 @@ def plot_poses(ev, ax=None, *, poses: int = 8):
 
 def plot_stance(ev, ax=None):
     """Foot height over the crank angle, the stance threshold and the stance samples shaded."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     y = m_to_mm(ev.foot[0][:, 1])
     threshold = y.min() + ev.mechanism.stance_fraction * (y.max() - y.min())
     _shade_stance(ax, ev)
@@ -127,7 +126,7 @@ def plot_stance(ev, ax=None):
 
 def plot_foot_velocity(ev, ax=None):
     """Horizontal and vertical foot velocity over the crank angle, stance shaded."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     v = ev.foot_vel[0]
     _shade_stance(ax, ev)
     ax.plot(_deg(ev), v[:, 0], color="tab:blue", lw=1.5, label="v_x")
@@ -141,15 +140,15 @@ def plot_foot_velocity(ev, ax=None):
 
 def plot_rotation(ev, ax=None):
     """Relative rotation Δφ per pin per cycle; slip-dominated pins (full turns) in a second colour."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     names, rot = _pin_names(ev), np.degrees(ev.rotation[0])
     colours = ["tab:orange" if s else "tab:blue" for s in ev.slip_dominated[0]]
     ax.barh(np.arange(len(names)), rot, color=colours)
     ax.set_yticks(np.arange(len(names)), names, fontsize=7)
     ax.invert_yaxis()
     ax.set(xlabel="relative rotation Δφ per cycle [deg]", title="relative rotation per pin")
-    ax.legend(handles=[plt.Rectangle((0, 0), 1, 1, color="tab:orange", label="slip-dominated"),
-                       plt.Rectangle((0, 0), 1, 1, color="tab:blue", label="load-dominated")],
+    ax.legend(handles=[Rectangle((0, 0), 1, 1, color="tab:orange", label="slip-dominated"),
+                       Rectangle((0, 0), 1, 1, color="tab:blue", label="load-dominated")],
               fontsize=7, loc="lower right")  # fmt: skip
     ax.grid(alpha=0.3, axis="x")
     return ax
@@ -169,7 +168,7 @@ def figure_kinematics(ev):
 # ---------------------------------------------------------------------------------------------- dynamics
 def plot_pin_forces(ev, ax=None, *, highlight: int = HIGHLIGHT):
     """|F| of every pin over the crank angle, stance shaded; the ``highlight`` highest peaks in colour."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     mag, names = ev.pin_force_mag[0], _pin_names(ev)
     top = set(np.argsort(-ev.peak_force[0])[:highlight].tolist())
     _shade_stance(ax, ev)
@@ -186,7 +185,7 @@ def plot_pin_forces(ev, ax=None, *, highlight: int = HIGHLIGHT):
 
 def plot_crank_torque(ev, ax=None):
     """Crank torque over the crank angle (multipliers, and the energy method dashed), stance shaded."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     _shade_stance(ax, ev)
     ax.plot(_deg(ev), ev.crank_torque[0], color="tab:blue", lw=1.5, label="multipliers")
     ax.plot(_deg(ev), ev.energy_torque[0], color="tab:orange", lw=1.0, ls="--", label="energy method")
@@ -200,7 +199,7 @@ def plot_crank_torque(ev, ax=None):
 
 def plot_force_ranking(ev, ax=None):
     """Peak and cycle-mean |F| per pin, sorted by the peak."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     names = _pin_names(ev)
     order = np.argsort(-ev.peak_force[0])
     y = np.arange(len(names))
@@ -216,7 +215,7 @@ def plot_force_ranking(ev, ax=None):
 
 def plot_wear(ev, ax=None):
     """Archard wear per pin per cycle, mean-force form and exact integral [1e-15 m^3]."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     names = _pin_names(ev)
     y = np.arange(len(names))
     ax.barh(y - 0.2, 1e15 * ev.wear_mean[0], 0.4, label=f"mean-force (total {1e15 * ev.wear_total_mean[0]:.2f})")
@@ -243,7 +242,7 @@ def figure_dynamics(ev):
 # ------------------------------------------------------------------------------------ designs compared
 def plot_foot_paths(designs: dict, ax=None, *, angle_deg: float = 0.0):
     """Foot paths of several designs (label -> Evaluation), each with its linkage at ``angle_deg``."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     for n, (label, ev) in enumerate(designs.items()):
         colour = DESIGN_COLOURS[n % len(DESIGN_COLOURS)]
         mech, pos = ev.mechanism, m_to_mm(ev.pos[0])
@@ -264,7 +263,7 @@ def plot_foot_paths(designs: dict, ax=None, *, angle_deg: float = 0.0):
 
 def plot_pin_wear(designs: dict, ax=None):
     """Per-pin mean-force wear of several designs, bars side by side, with each design's change vs the first."""
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     evs = list(designs.values())
     names = _pin_names(evs[0])
     y = np.arange(len(names))
@@ -387,18 +386,3 @@ def animate_modes(evs: dict, path, *, frames: int = 72, fps: int = 12, dpi: int 
                       loop=0)  # fmt: skip
     write_bytes(path, buffer.getvalue())
     return path
-
-
-# ------------------------------------------------------------------------------------------------ saving
-def save_figure(fig, stem, *, dpi: int = 150, formats=("png", "pdf")) -> list:
-    """Save ``fig`` as ``stem.png`` and ``stem.pdf`` atomically (reproducible PDF metadata); closes it."""
-    paths = []
-    for ext in formats:
-        buffer = io.BytesIO()
-        meta = {"CreationDate": None} if ext == "pdf" else {"Software": None}
-        fig.savefig(buffer, format=ext, dpi=dpi, metadata=meta)
-        path = f"{stem}.{ext}"
-        write_bytes(path, buffer.getvalue())
-        paths.append(path)
-    plt.close(fig)
-    return paths

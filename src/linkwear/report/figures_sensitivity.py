@@ -2,24 +2,15 @@
 
 from __future__ import annotations
 
-import io
+import numpy as np
 
-import matplotlib
-import matplotlib.figure
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..studies.io import write_bytes  # noqa: E402
-from ..units import rad_s_to_rev_s  # noqa: E402
+from ..units import rad_s_to_rev_s
+from .figures import axes as _new_axes
+from .figures import new_figure
 
 
 def _axes(ax, size=(5.5, 4.0)):
-    if ax is None:
-        _, ax = plt.subplots(figsize=size, constrained_layout=True)
-    return ax
+    return _new_axes(ax, size, layout="constrained")
 
 
 def plot_envelope(result, ax=None):
@@ -101,7 +92,7 @@ def plot_tolerance(result, fig=None):
     -------
     matplotlib Figure
     """
-    fig = fig or plt.figure(figsize=(10, 4), constrained_layout=True)
+    fig = fig or new_figure((10, 4), layout="constrained")
     left, right = fig.subplots(1, 2)
     red = 100 * result.reduction
     finite = red[result.feasible]
@@ -124,15 +115,3 @@ def plot_tolerance(result, fig=None):
               title=f"feasible fraction (gait floor {result.floor:g} x baseline)")  # fmt: skip
     right.legend(fontsize=8, loc="lower center")
     return fig
-
-
-def save(fig_or_ax, path_stem, *, pdf=True) -> list:
-    """Save a figure (or an axis's figure) as PNG (and PDF) next to ``path_stem``; returns the paths."""
-    fig = fig_or_ax if isinstance(fig_or_ax, matplotlib.figure.Figure) else fig_or_ax.figure
-    paths = [f"{path_stem}.png"] + ([f"{path_stem}.pdf"] if pdf else [])
-    for path in paths:
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format=path.rsplit(".", 1)[1], dpi=150)
-        write_bytes(path, buffer.getvalue())
-    plt.close(fig)
-    return paths

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .figures import axes as _axes
+from .figures import new_figure
 
 
 def plot_verify_torque(result, ax=None):
@@ -22,7 +21,7 @@ def plot_verify_torque(result, ax=None):
     -------
     ax
     """
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     deg = np.degrees(result.theta)
     every = _marker_stride(deg.size)
     ax.plot(deg, result.torque, color="C0", lw=1.5, label="linkwear, multipliers")
@@ -47,12 +46,12 @@ def plot_verify_pin_forces(result, ax=None):
     -------
     ax
     """
-    ax = ax or plt.figure().add_subplot()
+    ax = _axes(ax)
     deg = np.degrees(result.theta)
     every = _marker_stride(deg.size)
     mag = np.linalg.norm(result.pin_force, axis=-1)
     mag_exu = np.linalg.norm(result.pin_force_exudyn, axis=-1)
-    colors = plt.cm.tab10 if len(result.pin_names) <= 10 else plt.cm.tab20
+    colors = matplotlib.colormaps["tab10" if len(result.pin_names) <= 10 else "tab20"]
     for p, name in enumerate(result.pin_names):
         color = colors(p % colors.N)
         ax.plot(deg, mag[:, p], color=color, lw=1.2, label=name)
@@ -69,7 +68,8 @@ def plot_verify_pin_forces(result, ax=None):
 
 def figure_verify(result):
     """Both panels of the cross-check, one above the other; returns the Figure."""
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8.0, 8.5), sharex=True, layout="constrained")
+    fig = new_figure((8.0, 8.5), layout="constrained")
+    top, bottom = fig.subplots(2, 1, sharex=True)
     plot_verify_torque(result, top)
     plot_verify_pin_forces(result, bottom)
     top.set_xlabel("")

@@ -13,7 +13,7 @@ import base64
 import html
 from pathlib import Path
 
-from ..studies.io import write_text
+from ..files import write_text
 from ..studies.paper_findings import paper_errors, paper_mode_statements
 from .latex import Table, format_cell, to_html
 
@@ -249,7 +249,7 @@ def render_report(summary: dict, tables: list, out, *, figures, mode_figures, gi
 
     Parameters
     ----------
-    summary : dict, the ``summary.json`` record of :func:`linkwear.studies.paper.build_summary`
+    summary : dict, the ``summary.json`` record of :func:`linkwear.report.paper.build_summary`
     tables : list of :class:`~linkwear.report.latex.Table`
     out : path, the output folder holding ``figures/``
     figures : sequence of (stem, caption, paper label), one figure per mode each
