@@ -12,6 +12,7 @@ from linkwear.commands import draw as draw_command
 from linkwear.errors import AssemblyError
 from linkwear.mechanism import parse_mechanism
 from linkwear.report import drawing
+from linkwear.report.figures import save_figure
 from linkwear.templates import template_names
 
 DPI = 50
@@ -87,7 +88,8 @@ def test_jansen_modes_look_different(tmp_path):
     for mode in ("strandbeest", "paper"):
         ev = evaluate("jansen", assembly=mode, settings=Settings(angles=drawing.DRAW_ANGLES))
         ax = drawing.draw_linkage(ev, labels=False)
-        images[mode] = pixels(Image.open(drawing.save_figure(ax.figure, tmp_path / f"{mode}.png", dpi=DPI)))
+        (path,) = save_figure(ax.figure, tmp_path / f"{mode}.png", dpi=DPI)
+        images[mode] = pixels(Image.open(path))
     differ = np.mean(np.any(images["strandbeest"] != images["paper"], axis=-1))
     assert differ > 0.04, f"only {differ:.3f} of the pixels differ between the two modes"
 

@@ -38,6 +38,9 @@ KNOWN_UPWARD = {
 }  # fmt: skip
 """Imports from the studies into the report layer that are being removed elsewhere (expected failures)."""
 
+KNOWN_SAVEFIG = {"linkwear.studies.optimize": "item 4: its figures move out of the study with the package split"}
+"""Modules other than :mod:`linkwear.report.figures` that still call ``savefig`` themselves (expected failures)."""
+
 
 # ------------------------------------------------------------------------------------------ the graph
 def _modules() -> dict:
@@ -165,6 +168,36 @@ def test_the_generic_stage_runner_knows_no_recipe(graph):
     assert graph["linkwear.studies.stages"] <= {"linkwear", "linkwear.studies.io"}
 
 
+def _savefig_callers() -> set:
+    """The modules that call a ``.savefig(...)`` method themselves."""
+    found = set()
+    for name, (path, _) in _modules().items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "savefig":
+                found.add(name)
+    return found
+
+
+def test_one_function_saves_a_figure():
+    assert sorted(_savefig_callers() - set(KNOWN_SAVEFIG)) == ["linkwear.report.figures"]
+
+
+@pytest.mark.parametrize("name", sorted(KNOWN_SAVEFIG))
+@pytest.mark.xfail(strict=True, reason="saves its figures itself; to go through report.figures.save_figure")
+def test_known_savefig_caller_is_gone(name):
+    assert name not in _savefig_callers()
+
+
+def test_no_module_imports_pyplot_or_calls_matplotlib_use():
+    for name, (path, _) in _modules().items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        imported |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+        assert "matplotlib.pyplot" not in imported, name
+        uses = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and ast.unparse(n.func) == "matplotlib.use"]
+        assert uses == [], name  # the CLI selects the backend (linkwear.cli.use_agg_backend), nothing else
+
+
 # ------------------------------------------------------------------------------------------ the backend
 _IMPORT_EVERYTHING = textwrap.dedent(
     """
@@ -194,3 +227,12 @@ def test_importing_every_module_keeps_the_users_backend_and_never_imports_pyplot
 def test_importing_linkwear_chooses_no_backend():
     code = "import matplotlib, linkwear.report.paper, linkwear.cli; print(matplotlib.get_backend(auto_select=False))"
     assert _python(code) == ["None"]  # nothing resolved the backend: still matplotlib's (or the user's) to pick
+
+
+def test_the_command_line_selects_agg_without_importing_matplotlib():
+    code = (
+        "import sys, contextlib, io; from linkwear.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()): main(['mechanisms'])\n"
+        "print('matplotlib' in sys.modules); import matplotlib; print(matplotlib.get_backend().lower())"
+    )
+    assert _python(code) == ["False", "agg"]
