@@ -2,27 +2,18 @@
 
 from __future__ import annotations
 
-import matplotlib
+from pathlib import Path
 
-matplotlib.use("Agg")
+import numpy as np
 
-import io as _bytes  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..studies import io  # noqa: E402
-from ..studies.optimize.criteria import hypervolume  # noqa: E402
+from . import figures
+from ..studies.optimize.criteria import hypervolume
 
 _SEED_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">")
 
 
 def _axes(ax, size=(5.5, 4.5)):
-    if ax is not None:
-        return ax
-    fig, ax = plt.subplots(figsize=size, layout="constrained")
-    return ax
+    return figures.axes(ax, size, layout="constrained")
 
 
 def plot_pareto(result, ax=None):
@@ -110,7 +101,7 @@ def plot_convergence(result, ax=None):
 
 def close(fig):
     """Release a figure made by one of the plot functions."""
-    plt.close(fig)
+    figures.close(fig)
 
 
 FIGURES = (("pareto", plot_pareto), ("convergence", plot_convergence))
@@ -119,17 +110,12 @@ FIGURES = (("pareto", plot_pareto), ("convergence", plot_convergence))
 
 def write_figures(result, out_dir) -> dict:
     """Draw the study's figures into ``out_dir`` atomically: ``pareto.png``/``.pdf`` and ``convergence.png``/``.pdf``
-    (150 dpi, reproducible metadata); returns ``{name: path}``."""
-    out, paths = Path(out_dir), {}
+    (150 dpi, reproducible metadata, by :func:`linkwear.report.figures.save_figure`); returns ``{name: path}``."""
+    paths = {}
     for name, plot in FIGURES:
-        fig = plot(result).figure
-        for ext in ("png", "pdf"):
-            buffer = _bytes.BytesIO()
-            meta = {"CreationDate": None} if ext == "pdf" else {"Software": None}
-            fig.savefig(buffer, format=ext, dpi=150, bbox_inches="tight", metadata=meta)
-            paths[f"{name}.{ext}"] = out / f"{name}.{ext}"
-            io.write_bytes(paths[f"{name}.{ext}"], buffer.getvalue())
-        close(fig)
+        for path in figures.save_figure(plot(result), Path(out_dir) / name, formats=("png", "pdf"), dpi=150,
+                                        bbox_inches="tight"):  # fmt: skip
+            paths[path.name] = path
     return paths
 
 
