@@ -26,19 +26,16 @@ ABOVE_PHYSICS = ("linkwear.evaluate", "linkwear.execution", "linkwear.studies", 
 KNOWN_CYCLES = {
     "fast path": {"linkwear.fast", "linkwear.fast_batch", "linkwear.fast_codegen"},
     # fast -> fast_codegen -> fast_batch -> fast, held apart by lazy imports (issue 13 item 2, the fast-path work)
-    "optimize figures": {"linkwear.studies.optimize", "linkwear.report.figures_optimize"},
-    # studies/optimize draws its figures; figures_optimize imports hypervolume back (item 4, the package split)
 }
 """Import cycles that are being removed elsewhere: each is an expected failure until it is gone."""
 
 KNOWN_UPWARD = {
-    ("linkwear.studies.optimize", "linkwear.report.figures_optimize"): "item 4: the optimisation package split",
     ("linkwear.studies.paper", "linkwear.report.records"): "item 1: evaluation_record moves below the studies with "
     "the registry of quantities (report/records.py is the registry work's)",
 }  # fmt: skip
 """Imports from the studies into the report layer that are being removed elsewhere (expected failures)."""
 
-KNOWN_SAVEFIG = {"linkwear.studies.optimize": "item 4: its figures move out of the study with the package split"}
+KNOWN_SAVEFIG: dict = {}
 """Modules other than :mod:`linkwear.report.figures` that still call ``savefig`` themselves (expected failures)."""
 
 
@@ -70,14 +67,25 @@ def _targets(node, name: str, package: bool, modules: dict) -> set:
     return found
 
 
+def _type_only(tree) -> set:
+    """The import statements under ``if TYPE_CHECKING:``: they never run, so they are no edge of the graph."""
+    out = set()
+    for node in ast.walk(tree):
+        test = getattr(node, "test", None)
+        if isinstance(node, ast.If) and getattr(test, "id", getattr(test, "attr", None)) == "TYPE_CHECKING":
+            out |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
+    return out
+
+
 def import_graph() -> dict:
-    """``{module: set of linkwear modules it imports}``, from every import statement (function-level too)."""
+    """``{module: set of linkwear modules it imports}``, from every import statement that runs (function-level too)."""
     modules = _modules()
     graph = {}
     for name, (path, package) in modules.items():
-        targets = set()
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, (ast.Import, ast.ImportFrom)):
+        targets, tree = set(), ast.parse(path.read_text(encoding="utf-8"))
+        skip = _type_only(tree)
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)) and id(node) not in skip:
                 targets |= _targets(node, name, package, modules)
         graph[name] = {t for t in targets if t in modules and t != name}
     return graph

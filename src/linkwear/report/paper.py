@@ -25,6 +25,7 @@ from ..studies import paper_claims as pc
 from ..studies import stages
 from ..studies.paper import DESIGN_LABELS, MIN_DPI, MODES, RecipeConfig
 from ..studies.stages import Context, Stage
+from . import figures_optimize
 from .figures import new_figure, save_figure
 
 # ---------------------------------------------------------------------------------------- figure stages
@@ -203,7 +204,8 @@ def reproduce(out, *, config: RecipeConfig | None = None, executor: Executor | N
     """
     out = Path(out)
     config = config or RecipeConfig()
-    ctx = Context(out=out, config=config, executor=executor or Executor(), resume=resume, log=None)
+    ctx = Context(out=out, config=config, executor=executor or Executor(), resume=resume, log=None,
+                  draw={"optimize": figures_optimize.write_figures})  # fmt: skip
     stages.run_stages(ctx, recipe(config), study.fingerprint(), stream)
     return _read_summary(out / "summary.json")
 

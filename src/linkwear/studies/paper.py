@@ -202,11 +202,8 @@ def _stage_optimize(ctx: Context, mode: str) -> list:
                                   checkpoint_dir=folder / "checkpoints", resume=ctx.resume, progress=False,
                                   log=ctx.log)  # fmt: skip
     paths = [Path(p) for p in opt.write_outputs(result, folder).values()]
-    # issue 13 layering hook: the optimisation study no longer draws; until the recipe's figure stages move to the
-    # report layer, this stage asks it for pareto/convergence (the same files as before, copied by _stage_figures)
-    from ..report.figures_optimize import write_figures
-
-    paths += [Path(p) for p in write_figures(result, folder).values()]
+    if "optimize" in ctx.draw:  # the report layer's figures of the result (pareto, convergence), beside its data
+        paths += [Path(p) for p in ctx.draw["optimize"](result, folder).values()]
     record = result.summary()
     record["front_rows"] = opt.family_rows(result.space, result.front, result.baseline, result.seeds["runs"])
     rep = record["representative"]

@@ -56,6 +56,8 @@ class Context:
 
     ``config`` is the recipe's configuration (anything with a ``record()`` of its settings); ``invocation`` says
     when this invocation started, how long it has run and whether it resumes (for a stage that reports timing).
+    ``draw`` holds what the layers above the studies lend a stage by name (e.g. ``"optimize"``: a function that
+    draws an optimisation result's figures into a folder), so that a study stage never imports the report layer.
     """
 
     out: Path
@@ -64,6 +66,7 @@ class Context:
     resume: bool
     log: object
     invocation: dict = field(default_factory=dict)
+    draw: dict = field(default_factory=dict)
 
     def dir(self, name: str) -> Path:
         return self.out / "stages" / name
