@@ -63,3 +63,44 @@ def test_the_fingerprint_and_settings_enter_the_hash_and_checkpoints_survive_a_r
     assert runs.count("first") == 2 and '"from_checkpoint": true' in result.read_text()
     _run(tmp_path, Config(), runs, resume=False)  # a fresh run starts the stage's folder afresh
     assert runs.count("first") == 3 and '"from_checkpoint": false' in result.read_text()
+
+
+# stages that run in worker processes must be module-level (a spawned worker imports them by name)
+def _slow_source(ctx, mode):
+    import time
+
+    time.sleep(0.5)
+    ctx.log(f"made {mode}")
+    return ctx.write_result(f"source-{mode}", {"value": len(mode), "pid": __import__("os").getpid()})
+
+
+def _reader(ctx, mode):
+    value = ctx.result(f"source-{mode}")["value"]  # fails if it started before its input was written
+    return ctx.write_result(f"reader-{mode}", {"value": value * 10, "pid": __import__("os").getpid()})
+
+
+def _side_by_side_recipe() -> list:
+    out = []
+    for mode in ("ab", "cde"):
+        out.append(Stage(f"source-{mode}", _slow_source, mode, (), ("n",)))
+        out.append(Stage(f"reader-{mode}", _reader, mode, (f"source-{mode}",), ("n",)))
+    return out
+
+
+def test_stages_side_by_side_in_worker_processes_give_what_one_at_a_time_gives(tmp_path):
+    results = {}
+    for processes in (1, 2):
+        out = tmp_path / str(processes)
+        ctx = Context(out=out, config=Config(), executor=None, resume=False, log=None)
+        lines = io.StringIO()
+        hashes = run_stages(ctx, _side_by_side_recipe(), {"data": "v1"}, lines, processes=processes)
+        assert hashes == stage_hashes(_side_by_side_recipe(), Config(), {"data": "v1"})
+        results[processes] = {s.name: ctx.result(s.name) for s in _side_by_side_recipe()}
+        assert lines.getvalue().count("done in") == 4
+        assert "source-cde: made cde" in lines.getvalue()  # a worker's notes reach the runner's stream
+    for name, record in results[1].items():
+        assert {k: v for k, v in record.items() if k != "pid"} == {
+            k: v for k, v in results[2][name].items() if k != "pid"}  # fmt: skip
+    assert results[2]["reader-ab"]["value"] == 20 and results[2]["reader-cde"]["value"] == 30
+    pids = {r["pid"] for r in results[2].values()}
+    assert len(pids) >= 2 and __import__("os").getpid() not in pids  # in workers, not here

@@ -11,12 +11,14 @@ checkpoints. A resumed run gives the same ``summary.json`` as an uninterrupted o
 
 from __future__ import annotations
 
+import os
+
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .. import __version__, validate
 from ..evaluate import Settings, evaluate
 from ..execution import Executor
 from ..files import FRESH, ResultsFileError, read_json_object, write_bytes, write_json
@@ -206,8 +208,25 @@ def reproduce(out, *, config: RecipeConfig | None = None, executor: Executor | N
     config = config or RecipeConfig()
     ctx = Context(out=out, config=config, executor=executor or Executor(), resume=resume, log=None,
                   draw={"optimize": figures_optimize.write_figures})  # fmt: skip
-    stages.run_stages(ctx, recipe(config), study.fingerprint(), stream)
+    processes = stage_processes(ctx.executor)
+    stages.run_stages(ctx, recipe(config), study.fingerprint(), stream, processes=processes,
+                      before=(lambda: study.warm_kernels(config)) if processes > 1 else None)  # fmt: skip
     return _read_summary(out / "summary.json")
+
+
+STAGE_PROCESSES_ENV = "LINKWEAR_STAGE_PROCESSES"
+
+
+def stage_processes(executor) -> int:
+    """Worker processes that run the recipe's independent stages side by side: two on a machine with two cores
+    or more when the batches run serially (the default), else one (a process pool or a Dask cluster already
+    spreads the batches); ``$LINKWEAR_STAGE_PROCESSES`` sets it (1: one stage at a time). The numbers do not
+    depend on it (each stage reads its inputs from files)."""
+    chosen = os.environ.get(STAGE_PROCESSES_ENV, "").strip()
+    if chosen:
+        return validate.integer(STAGE_PROCESSES_ENV, int(chosen) if chosen.isdigit() else chosen, low=1, high=64,
+                                kind="variable")  # fmt: skip
+    return min(2, os.cpu_count() or 1) if executor.backend == "serial" else 1
 
 
 def _read_summary(path: Path) -> dict:

@@ -141,6 +141,19 @@ def study_stages(config: RecipeConfig) -> list:
     return out
 
 
+def warm_kernels(config: RecipeConfig):
+    """Compile (or load) the fast kernels the stages use, once, before stages start side by side in worker
+    processes (which then load them from the kernel cache instead of each compiling them)."""
+    from .. import execution, fast
+
+    mech = mechanism()
+    lengths = np.repeat(mech.default_lengths()[None], 2, axis=0)
+    for mode in MODES:
+        execution.evaluate_batch(mech, lengths, assembly=mode, settings=config.settings())
+    fast.assembly_margin(mech, lengths, MODES[0], config.angles)
+    fast._grid_margins(mech, lengths, MODES[0], np.zeros(1))
+
+
 def fingerprint() -> dict:
     """What every stage's hash covers besides its settings: the content of the Jansen description."""
     return {"mechanism": io.mechanism_fingerprint(mechanism())}

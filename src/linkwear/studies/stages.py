@@ -15,6 +15,7 @@ paper's recipe (:mod:`linkwear.studies.paper` and :mod:`linkwear.report.paper`) 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -198,28 +199,101 @@ def run_stage(ctx: Context, stage: Stage, digest: str) -> dict:
     return marker
 
 
-def run_stages(ctx: Context, stages: list, fingerprint: dict, stream=None) -> dict:
-    """Run ``stages`` in order into ``ctx.out``, skipping finished ones when ``ctx.resume``; returns their hashes.
+def run_stages(ctx: Context, stages: list, fingerprint: dict, stream=None, processes: int = 1, before=None) -> dict:
+    """Run ``stages`` into ``ctx.out``, skipping finished ones when ``ctx.resume``; returns their hashes.
 
+    With ``processes`` > 1, stages whose inputs are ready run side by side in that many worker processes (each
+    reads its inputs from the files of the stages it names, so where it runs changes none of its numbers); the
+    stages that more stages wait for start first, then the recipe's order. ``before()`` is called first, in this
+    process, when any stage is to run (e.g. to compile the kernels once for all the workers).
     The output folder must hold no symbolic link (ResultsFileError, one line): stage folders are emptied and
     rewritten, never through a link out of the folder.
     """
     ctx.out.mkdir(parents=True, exist_ok=True)
     io.refuse_links(ctx.out)
     progress = Progress(len(stages), stream)
-    hashes, t0 = {}, time.perf_counter()
-    started = datetime.now(UTC).isoformat(timespec="seconds")
+    hashes = stage_hashes(stages, ctx.config, fingerprint)
+    run = {"t0": time.perf_counter(), "started": datetime.now(UTC).isoformat(timespec="seconds")}
+    todo = []
     for n, stage in enumerate(stages, 1):
-        hashes[stage.name] = digest = stage_hash(stage, ctx.config, hashes, fingerprint)
-        if ctx.resume and is_done(ctx, stage, digest):
+        if ctx.resume and is_done(ctx, stage, hashes[stage.name]):
             progress.line(n, stage.name, "skipped (finished in an earlier run)")
-            continue
+        else:
+            todo.append((n, stage))
+    if todo and before is not None:
+        before()
+    if processes > 1 and len(todo) > 1:
+        _run_side_by_side(ctx, todo, hashes, progress, run, processes)
+        return hashes
+    for n, stage in todo:
         progress.line(n, stage.name, "running")
         ctx.log = lambda message, name=stage.name: progress.note(name, message)
-        ctx.invocation = {"started_at": started, "wall_s": time.perf_counter() - t0, "resumed": ctx.resume}
-        marker = run_stage(ctx, stage, digest)
+        ctx.invocation = _invocation(ctx, run)
+        marker = run_stage(ctx, stage, hashes[stage.name])
         progress.line(n, stage.name, f"done in {marker['wall_s']:.1f} s")
     return hashes
+
+
+def _invocation(ctx: Context, run: dict) -> dict:
+    return {"started_at": run["started"], "wall_s": time.perf_counter() - run["t0"], "resumed": ctx.resume}
+
+
+def _run_side_by_side(ctx: Context, todo: list, hashes: dict, progress: Progress, run: dict, processes: int):
+    """Run the stages of ``todo`` ((n, stage) pairs) in ``processes`` worker processes, each once its inputs are done.
+
+    The stages' notes come back through a queue and are printed here as they arrive."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from multiprocessing import get_context
+
+    spawn = get_context("spawn")
+    notes = spawn.SimpleQueue()
+    pending, running = sorted(todo, key=lambda item: (-_waiting_on(item[1], todo), item[0])), {}
+    waiting = {stage.name for _, stage in todo}
+    with ProcessPoolExecutor(processes, mp_context=spawn, initializer=_worker_notes, initargs=(notes,)) as pool:
+        while pending or running:
+            for item in [i for i in pending if not set(i[1].deps) & waiting][: processes - len(running)]:
+                n, stage = item
+                pending.remove(item)
+                progress.line(n, stage.name, "running")
+                child = dataclasses.replace(ctx, log=None, invocation=_invocation(ctx, run))
+                running[pool.submit(_stage_in_worker, child, stage, hashes[stage.name])] = item
+            finished, _ = wait(running, timeout=0.2, return_when=FIRST_COMPLETED)
+            _print_notes(notes, progress)
+            for future in finished:
+                n, stage = running.pop(future)
+                marker = future.result()  # a stage's error ends the run here, as it would serially
+                waiting.discard(stage.name)
+                progress.line(n, stage.name, f"done in {marker['wall_s']:.1f} s")
+
+
+def _print_notes(notes, progress: Progress):
+    while not notes.empty():
+        progress.note(*notes.get())
+
+
+_NOTES: list = []
+
+
+def _worker_notes(queue):
+    """A worker process's start: keep the queue its stages' notes go to."""
+    _NOTES[:] = [queue]
+
+
+def _waiting_on(stage: Stage, todo: list) -> int:
+    """How many stages of ``todo`` read ``stage``'s results, directly or not (they start after it)."""
+    names, count = {stage.name}, 0
+    for _, other in todo:
+        if set(other.deps) & names:
+            names.add(other.name)
+            count += 1
+    return count
+
+
+def _stage_in_worker(ctx: Context, stage: Stage, digest: str) -> dict:
+    """:func:`run_stage` in a worker process; its notes go back to the runner (:func:`_worker_notes`)."""
+    ctx.log = lambda message: _NOTES[0].put((stage.name, str(message)))
+    marker = run_stage(ctx, stage, digest)
+    return marker
 
 
 def stage_times(ctx: Context, stages: list) -> dict:
