@@ -108,7 +108,7 @@ def test_nan_policy_indicator_without_failures_analyses_the_output():
 
 @pytest.mark.parametrize(
     "kwargs, word",
-    [({"n": 100}, "power of 2"), ({"n": 2}, "power of 2"), ({"nan_policy": "drop"}, "nan-policy"),
+    [({"n": 100}, "power of 2"), ({"n": 2}, "power of 2"), ({"nan_policy": "drop"}, "nan_policy"),
      ({"seed": -1}, "seed")],
 )  # fmt: skip
 def test_sobol_rejects_bad_options(kwargs, word):
@@ -242,7 +242,7 @@ def test_designs_reject_bad_items_and_variables(jansen):
         resolve_lengths(jansen, ["b=abc"])
     with pytest.raises(InvalidInputError, match="Unknown link"):
         resolve_lengths(jansen, ["zz=3"])
-    with pytest.raises(InvalidInputError, match="--vars"):
+    with pytest.raises(InvalidInputError, match="'variables'"):
         check_variables(jansen, ["b", "b"])
     assert default_variables(jansen) == tuple("bcdefghijk")
 

@@ -112,14 +112,33 @@ def test_a_resumed_run_equals_an_uninterrupted_one(jansen, optimised, tmp_path, 
 
 @pytest.mark.parametrize(
     "kwargs, word",
-    [({"sigmas_pct": [0.0]}, "--sigmas"), ({"sigmas_pct": [50]}, "--sigmas"), ({"sigmas_pct": []}, "--sigmas"),
-     ({"builds": 1}, "--builds"), ({"builds": 2.5}, "--builds"), ({"floor": 1.5}, "--floor"),
-     ({"variables": ["zz"]}, "--vars"), ({"wear": "max"}, "--wear"), ({"seed": -2}, "seed")],
+    [({"sigmas_pct": [0.0]}, "sigmas_pct"), ({"sigmas_pct": [50]}, "sigmas_pct"), ({"sigmas_pct": []}, "sigmas_pct"),
+     ({"builds": 1}, "builds"), ({"builds": 2.5}, "builds"), ({"floor": 1.5}, "floor"),
+     ({"variables": ["zz"]}, "variables"), ({"wear": "max"}, "wear"), ({"seed": -2}, "seed")],
 )  # fmt: skip
 def test_tolerance_rejects_bad_options(jansen, optimised, kwargs, word):
-    with pytest.raises(InvalidInputError, match=word):
+    """The library names the parameter (the CLI names its flag: test_the_cli_names_the_flag)."""
+    with pytest.raises(InvalidInputError, match=f"'{word}'") as error:
         tol.tolerance(jansen, optimised, jansen.default_lengths(), **{"builds": 4, "assembly": "paper",
                       "settings": FAST, "progress": False, **kwargs})  # fmt: skip
+    assert "--" not in str(error.value) and error.value.parameter == word
+
+
+@pytest.mark.parametrize(
+    "argv, flag",
+    [(["tolerance", "--design", "a=30", "--builds", "1"], "--builds must be an integer >= 2"),
+     (["tolerance", "--design", "a=30", "--floor", "2"], "--floor must be a number in [0, 1]"),
+     (["tolerance", "--design", "a=30", "--sigmas", "0"], "--sigmas must be a number in (0, 10]"),
+     (["tolerance", "--design", "a=30", "--vars", "zz"], "--vars must be link names of the mechanism"),
+     (["sensitivity", "sobol", "--n", "100"], "--n must be a power of 2 >= 4"),
+     (["sensitivity", "elasticity", "--step", "0.7"], "--step must be a number in (0, 0.5)")],
+)  # fmt: skip
+def test_the_cli_names_the_flag(argv, flag, tmp_path, capsys):
+    from linkwear.cli import main
+
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("linkwear: error: ") and flag in err and err.count("\n") == 1, err
 
 
 def test_design_must_assemble(jansen, optimised):

@@ -129,7 +129,8 @@ def main(argv=None) -> int:
         print(f"linkwear: {exc}", file=sys.stderr)
         return EXIT_NOT_ASSEMBLED
     except LinkwearError as exc:
-        print(f"linkwear: error: {flag_message(exc)}", file=sys.stderr)
+        words = sys.argv[1:] if argv is None else list(argv)
+        print(f"linkwear: error: {flag_message(exc, str(words[0]) if words else None)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"linkwear: {interrupted(sys.argv[1:] if argv is None else argv)}", file=sys.stderr)

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import validate
 from .errors import InvalidInputError, LinkwearError
 from .evaluate import Settings, evaluate
 from .mechanism import Mechanism, load_mechanism
@@ -640,6 +641,5 @@ def progress_bar(total: int, label: str):
 
 def spawn_seeds(seed: int, n: int) -> list:
     """``n`` independent child seeds (ints) from one recorded seed, by NumPy's SeedSequence."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InvalidInputError(f"The 'seed' option must be an integer >= 0; got {seed!r}.")
+    validate.integer("seed", seed, low=0)
     return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(int(seed)).spawn(n)]

@@ -86,7 +86,7 @@ def option(name: str, value, choices, *, fix: str | None = None, kind: str = "se
 def link_name(name: str, value, known, *, fix: str | None = None) -> str:
     """The name of one of the mechanism's lengths (``known``)."""
     if not isinstance(value, str) or value not in known:
-        fail(name, "a link length of the mechanism (" + ", ".join(known) + ")", value, fix, kind="name")
+        fail(name, "link names of the mechanism (" + ", ".join(known) + ")", value, fix)
     return value
 
 

@@ -29,15 +29,27 @@ PARAMETER_FLAGS = {
     "wear": "--wear",
     "variables": "--variables",
     "fixed": "--fixed",
+    # the sensitivity and tolerance studies' (linkwear.studies.sensitivity, linkwear.studies.tolerance)
+    "step": "--step",
+    "n": "--n",
+    "nan_policy": "--nan-policy",
+    "builds": "--builds",
+    "sigmas_pct": "--sigmas",
 }
 """Library parameters (as named in :class:`~linkwear.errors.InvalidInputError`) that a command-line flag sets in
 the same unit; the CLI names the flag in their messages (:func:`flag_message`)."""
 
 
-def flag_message(error) -> str:
-    """The message of a library error, with the parameter named by its command-line flag where there is one."""
-    text, flag = str(error), PARAMETER_FLAGS.get(getattr(error, "parameter", None) or "")
-    return text.replace(f"The '{error.parameter}' setting", flag, 1) if flag else text
+COMMAND_FLAGS = {"sensitivity": {"variables": "--vars"}, "tolerance": {"variables": "--vars"}}
+"""Where a command spells a parameter's flag otherwise than :data:`PARAMETER_FLAGS`."""
+
+
+def flag_message(error, command: str | None = None) -> str:
+    """The message of a library error, with the parameter named by ``command``'s flag for it where there is one."""
+    parameter = getattr(error, "parameter", None) or ""
+    flag = COMMAND_FLAGS.get(command or "", {}).get(parameter) or PARAMETER_FLAGS.get(parameter)
+    text = str(error)
+    return text.replace(f"The '{parameter}' setting", flag, 1) if flag else text
 
 
 def parse_set(items) -> dict:

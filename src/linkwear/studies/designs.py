@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import validate
 from ..errors import InvalidInputError
 from ..mechanism import Mechanism
 
@@ -232,11 +233,7 @@ def check_variables(mech: Mechanism, names) -> tuple:
     if not names:
         return default_variables(mech)
     for name in names:
-        if name not in mech.length_names:
-            raise InvalidInputError(
-                f"The '--vars' option names unknown link {name!r}; the links of {mech.name!r} are "
-                f"{', '.join(mech.length_names)}."
-            )
+        validate.link_name("variables", name, mech.length_names)
     if len(set(names)) != len(names):
-        raise InvalidInputError(f"The '--vars' option must name distinct links; got {list(names)!r}.")
+        validate.fail("variables", "distinct link names", list(names))
     return tuple(names)

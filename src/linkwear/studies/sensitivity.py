@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import kinematics
+from .. import kinematics, validate
 from ..errors import InvalidInputError
 from ..evaluate import Settings
 from ..execution import SUMMARY_FIELDS, Executor, evaluate_batch, progress_bar, spawn_seeds
 from ..mechanism import load_mechanism
-from ..space import DesignSpace
+from ..space import DesignSpace, check_box
 from ..wear import WEAR_FORMS
 from . import io
 from .designs import check_variables
@@ -44,9 +44,7 @@ BLOCK = 2048
 # ------------------------------------------------------------------------------------------------ helpers
 def check_wear_form(form: str) -> str:
     """``form`` if it is a wear form (``"mean"`` or ``"exact"``), else InvalidInputError."""
-    if form not in WEAR_FORMS:
-        raise InvalidInputError(f"The '--wear' option must be one of {', '.join(WEAR_FORMS)}; got {form!r}.")
-    return form
+    return validate.option("wear", form, WEAR_FORMS)
 
 
 def total_wear(summary: dict, form: str) -> np.ndarray:
@@ -341,8 +339,7 @@ def elasticity(mech, point, *, variables=None, step=0.02, assembly=None, setting
     mech = load_mechanism(mech)
     names = check_variables(mech, variables)
     check_wear_form(wear)
-    if isinstance(step, bool) or not (0.0 < float(step) < 0.5):
-        raise InvalidInputError(f"The '--step' option must be a fraction in (0, 0.5); got {step!r}.")
+    validate.real("step", step, low=0.0, high=0.5, open_low=True, open_high=True, unit="-")
     point = np.asarray(point, dtype=float)
     require_assembles(mech, {"design at which the elasticities are taken": point}, assembly=assembly,
                       settings=settings, executor=executor)  # fmt: skip
@@ -432,14 +429,10 @@ def sobol_analyze(function, problem: dict, *, n=2048, seed=0, nan_policy="error"
 
 
 def _check_sobol_options(n, seed, nan_policy):
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 4 or n & (n - 1):
-        raise InvalidInputError(f"The '--n' option of sobol must be a power of 2 >= 4; got {n!r}.")
-    if nan_policy not in NAN_POLICIES:
-        raise InvalidInputError(
-            f"The '--nan-policy' option must be one of {', '.join(NAN_POLICIES)}; got {nan_policy!r}."
-        )
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InvalidInputError(f"The '--seed' option must be an integer >= 0; got {seed!r}.")
+    if validate.integer("n", n, low=4, fix="Sobol base samples must be a power of 2") & (n - 1):
+        validate.fail("n", "a power of 2 >= 4", n, "Sobol base samples must be a power of 2")
+    validate.option("nan_policy", nan_policy, NAN_POLICIES)
+    validate.integer("seed", seed, low=0)
 
 
 def _apply_policy(function, x, bounds, problem, policy, feasible):
@@ -541,8 +534,7 @@ def sobol_study(mech, baseline, *, variables=None, box=0.10, n=2048, seed=0, nan
     check_wear_form(wear)
     _check_sobol_options(n, seed, nan_policy)
     names = check_variables(mech, variables)
-    if isinstance(box, bool) or not (0.0 < float(box) < 1.0):
-        raise InvalidInputError(f"The '--box' option must be a fraction in (0, 1); got {box!r}.")
+    check_box(box)
     base = require_assembles(mech, {"baseline": baseline}, assembly=assembly, settings=settings, executor=executor)
     w0 = float(base["baseline"]["wear_total_mean" if wear == "mean" else "wear_total_exact"])
     space = DesignSpace.around(mech, names, float(box), np.asarray(baseline, dtype=float))

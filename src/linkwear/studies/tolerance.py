@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidInputError
+from .. import validate
 from ..execution import spawn_seeds
 from ..mechanism import load_mechanism
 from .designs import check_variables
@@ -103,20 +103,17 @@ class ToleranceResult:
 
 def check_sigmas(sigmas_pct) -> np.ndarray:
     """σ levels [%] -> fractions, each in (0, :data:`MAX_SIGMA_PCT`]."""
-    values = np.asarray(list(sigmas_pct), dtype=float)
-    if values.size == 0 or not np.all(np.isfinite(values) & (values > 0) & (values <= MAX_SIGMA_PCT)):
-        raise InvalidInputError(
-            f"The '--sigmas' option takes numbers in (0, {MAX_SIGMA_PCT:g}] [% of each length]; "
-            f"got {list(sigmas_pct)!r}."
-        )
-    return values / 100.0
+    values = list(sigmas_pct)
+    if not values:
+        validate.fail("sigmas_pct", f"one or more numbers in (0, {MAX_SIGMA_PCT:g}] [% of each length]", values)
+    for value in values:
+        validate.real("sigmas_pct", value, low=0.0, high=MAX_SIGMA_PCT, open_low=True, unit="% of each length")
+    return np.asarray(values, dtype=float) / 100.0
 
 
 def _check_counts(builds, floor):
-    if isinstance(builds, bool) or not isinstance(builds, (int, np.integer)) or builds < 2:
-        raise InvalidInputError(f"The '--builds' option must be an integer >= 2; got {builds!r}.")
-    if isinstance(floor, bool) or not (0.0 <= float(floor) <= 1.0):
-        raise InvalidInputError(f"The '--floor' option must be a fraction in [0, 1]; got {floor!r}.")
+    validate.integer("builds", builds, low=2)
+    validate.real("floor", floor, low=0.0, high=1.0, unit="-")
 
 
 def draw_errors(seed: int, sigmas: np.ndarray, builds: int, n_var: int) -> tuple:
