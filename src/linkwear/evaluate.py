@@ -8,11 +8,12 @@ import math
 import numbers
 import sys
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import dynamics, gait, kinematics, limits, validate, wear
+from . import dynamics, gait, kinematics, limits, quantities, validate, wear
 from .errors import AssemblyError, InvalidInputError
 from .mechanism import GROUND, MAX_NUMBER, Mechanism, load_mechanism
 from .units import MAX_PLAUSIBLE_M, MIN_PLAUSIBLE_MM, UnitWarning, m_to_mm, mm_to_m, rad_s_to_rev_s
@@ -95,13 +96,22 @@ class Settings:
         }
 
 
-@dataclass(frozen=True)
-class Evaluation:
+@dataclass(frozen=True, eq=False)
+class Evaluation(Mapping):
     """Everything one batched evaluation gives. Arrays are ordered (design, crank angle, pin, ...).
+
+    Every path returns this type: the dense reference, the fast path (summaries, and traces), and a batch evaluated
+    in chunks (:func:`linkwear.execution.evaluate_batch`, which joins them with :meth:`concat`). Field names are the
+    names of :mod:`linkwear.quantities`, which gives each one's unit, scope and description.
 
     Designs that do not assemble have ``assembles`` False and NaN in every physical output; read their
     ``margin`` and :meth:`failure` instead. The per-angle traces (``pos`` ... ``ill``) are kept only when
     :func:`evaluate` is called with ``traces=True`` (the default); otherwise they are None.
+
+    It is also a read-only mapping: ``ev["step"]`` is ``ev.step``, for any quantity of the table that an Evaluation
+    has (stored or derived, such as ``wear_total_mean``); a name not in the table raises
+    :class:`linkwear.quantities.UnknownQuantityError`. Iterating gives the stored per-design and per-pin quantities
+    and the two wear totals (:meth:`keys`), so ``dict(ev)`` is the per-design summary the studies use.
 
     Attributes
     ----------
@@ -266,6 +276,60 @@ class Evaluation:
         """The named link lengths of one design [mm]."""
         return {n: float(m_to_mm(v)) for n, v in zip(self.mechanism.length_names, self.lengths[design], strict=True)}
 
+    # ----------------------------------------------------------------------------------- the mapping view
+    def __getitem__(self, name: str):
+        q = quantities.quantity(name)
+        if q.study or (name not in _FIELD_NAMES and not hasattr(type(self), name)):
+            raise quantities.MissingQuantityError(
+                f"The quantity {name!r} is not one of an Evaluation (it is {q.description}); see linkwear.quantities."
+            )
+        if name in TRACES and getattr(self, name) is None:
+            raise quantities.MissingQuantityError(
+                f"The '{name}' trace was not kept; evaluate with traces=True to get it."
+            )
+        return getattr(self, name)
+
+    def __iter__(self):
+        stored = (n for n in _FIELD_NAMES if n in _PER_DESIGN and getattr(self, n) is not None)
+        return iter((*stored, *_TOTALS))
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+    def __contains__(self, name) -> bool:
+        return name in tuple(self)
+
+    @classmethod
+    def concat(cls, chunks) -> Evaluation:
+        """One Evaluation of the designs of ``chunks`` (Evaluations of one mechanism, mode and settings), in order.
+
+        Every array is joined along the design axis, so the result equals the Evaluation of the whole batch bit for
+        bit; a trace that some chunk did not keep is None.
+        """
+        chunks = list(chunks)
+        if not chunks or not all(isinstance(c, cls) for c in chunks):
+            raise InvalidInputError("Evaluation.concat takes a non-empty sequence of Evaluations.")
+        first = chunks[0]
+        for c in chunks[1:]:
+            same = (c.mechanism.name, c.assembly, c.settings) == (first.mechanism.name, first.assembly, first.settings)
+            if not same or not np.array_equal(c.theta, first.theta):
+                raise InvalidInputError(
+                    "Evaluation.concat joins Evaluations of one mechanism, assembly mode and settings; got "
+                    f"{c.mechanism.name!r} ({c.assembly}) after {first.mechanism.name!r} ({first.assembly})."
+                )
+        values = {}
+        for name in _FIELD_NAMES:
+            if name in ("mechanism", "assembly", "settings", "theta"):
+                continue
+            parts = [getattr(c, name) for c in chunks]
+            values[name] = None if any(p is None for p in parts) else np.concatenate(parts)
+        return cls(mechanism=first.mechanism, assembly=first.assembly, settings=first.settings, theta=first.theta,
+                   **values)  # fmt: skip
+
+
+_FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Evaluation))
+_PER_DESIGN = frozenset(quantities.in_scope("design") + quantities.in_scope("pin"))
+_TOTALS = ("wear_total_mean", "wear_total_exact")
 
 _FINITE_FIELDS = (
     "duty", "step", "clearance", "flatness", "ripple", "rotation", "mean_force", "peak_force", "wear_mean",
@@ -532,16 +596,9 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
         return _dense(mech, lengths, mode, settings, traces)  # the same traces, from the reference
     summary, trace = fast.run(mech, lengths, mode, settings, traces=traces)
     ok = summary["ok"]
-    out = {
-        "assembles": ok, "margin": summary["margin"], "duty": summary["duty"], "step": summary["step"],
-        "clearance": summary["clearance"], "flatness": summary["flatness"], "ripple": summary["ripple"],
-        "rotation": summary["rotation"], "net_turns": summary["net_turns"], "mean_force": summary["mean_force"],
-        "peak_force": summary["peak_force"], "wear_mean": summary["wear_mean"], "wear_exact": summary["wear_exact"],
-        "crank_torque_peak": summary["torque_peak"], "crank_torque_integral": summary["torque_integral"],
-        "energy_check": summary["energy_check"], "power_residual": summary["power_residual"],
-        "newton_euler_residual": summary["newton_euler_residual"], "cond_max": np.full(ok.size, np.nan),
-        "n_ill": np.where(ok, summary["n_ill"], 0).astype(np.int64),
-    }  # fmt: skip
+    out = {name: summary[key] for key, name in quantities.contract_names("fast").items()}  # fast's names -> ours
+    out["cond_max"] = np.full(ok.size, np.nan)
+    out["n_ill"] = np.where(ok, summary["n_ill"], 0).astype(np.int64)
     if traces:
         out.update({k: trace[k] for k in ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque",
                                           "energy_torque", "ill")})  # fmt: skip

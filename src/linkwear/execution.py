@@ -2,9 +2,9 @@
 
 Studies draw their random designs in the main process and hand whole batches to :func:`evaluate_batch`, which
 splits them into chunks, evaluates each chunk with :func:`linkwear.evaluate.evaluate` on the executor's workers
-and returns per-design summaries in input order. The chunk boundaries never change a number: every design is
-evaluated by the same code whatever chunk it sits in, so serial, pooled and Dask runs agree bit for bit
-(``tests/test_execution.py`` and ``tests/test_dask.py`` check it).
+and joins the chunks' :class:`~linkwear.evaluate.Evaluation` objects (without traces) in input order. The chunk
+boundaries never change a number: every design is evaluated by the same code whatever chunk it sits in, so
+serial, pooled and Dask runs agree bit for bit (``tests/test_execution.py`` and ``tests/test_dask.py`` check it).
 
 The Dask backend connects with :class:`distributed.Client` to a running scheduler (``tcp://HOST:PORT``). It
 checks the address and connects within :data:`CONNECT_TIMEOUT` seconds or raises a one-line
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidInputError, LinkwearError
-from .evaluate import Settings, evaluate
+from .evaluate import Evaluation, Settings, evaluate
 from .mechanism import Mechanism, load_mechanism
 
 BACKENDS = ("serial", "process", "dask")
@@ -57,27 +57,23 @@ SUMMARY_FIELDS = (
     "assembles", "margin", "duty", "step", "clearance", "flatness", "ripple", "wear_mean", "wear_exact",
     "peak_force", "mean_force", "crank_torque_peak", "n_ill",
 )  # fmt: skip
+"""The per-design quantities every study may rely on (an :func:`evaluate_batch` result holds them and more)."""
 
 
 class ClusterError(LinkwearError):
     """The Dask cluster failed under a running batch (every worker gone, chunks killed, scheduler lost)."""
 
 
-def summarize(ev) -> dict:
-    """Per-design summary arrays of an :class:`~linkwear.evaluate.Evaluation` (no per-angle traces).
-
-    Keys are :data:`SUMMARY_FIELDS` plus ``wear_total_mean`` and ``wear_total_exact``; shapes (n_design,) or
-    (n_design, n_pin); SI units as in the Evaluation.
-    """
-    out = {name: np.asarray(getattr(ev, name)) for name in SUMMARY_FIELDS}
-    out["wear_total_mean"] = ev.wear_total_mean
-    out["wear_total_exact"] = ev.wear_total_exact
-    return out
+def summarize(ev: Evaluation) -> dict:
+    """The per-design summary of an Evaluation as a plain dict: :data:`SUMMARY_FIELDS`, ``wear_total_mean`` and
+    ``wear_total_exact`` (kept for callers of the old dict; an Evaluation is itself a mapping of these and more)."""
+    return {name: np.asarray(ev[name]) for name in SUMMARY_FIELDS + ("wear_total_mean", "wear_total_exact")}
 
 
-def _evaluate_chunk(lengths, mechanism, assembly, settings) -> dict:
-    """The task that workers run: one chunk of designs -> its summaries (module level, so workers import it)."""
-    return summarize(evaluate(mechanism, lengths, assembly=assembly, settings=settings, traces=False))
+def _evaluate_chunk(lengths, mechanism, assembly, settings) -> Evaluation:
+    """The task that workers run: one chunk of designs -> its Evaluation without traces (module level, so
+    workers import it)."""
+    return evaluate(mechanism, lengths, assembly=assembly, settings=settings, traces=False)
 
 
 # ------------------------------------------------------------------------------------------------ executor
@@ -573,8 +569,8 @@ def evaluate_batch(
     settings: Settings | None = None,
     executor: Executor | None = None,
     progress: str | None = None,
-) -> dict:
-    """Evaluate many designs, in chunks, on ``executor``; return per-design summaries in input order.
+) -> Evaluation:
+    """Evaluate many designs, in chunks, on ``executor``; return their Evaluation (no traces), in input order.
 
     Parameters
     ----------
@@ -587,7 +583,8 @@ def evaluate_batch(
 
     Returns
     -------
-    dict of ndarray, see :func:`summarize`; identical bit for bit whatever the executor and chunk size
+    Evaluation, without traces (:meth:`Evaluation.concat` of the chunks' Evaluations); identical bit for bit
+    whatever the executor and chunk size. It is also a mapping of the per-design quantities (``out["step"]``).
 
     Notes
     -----
@@ -609,7 +606,7 @@ def evaluate_batch(
     finally:
         if bar is not None:
             bar.close()
-    return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+    return dataclasses.replace(Evaluation.concat(parts), mechanism=mech)  # the caller's object, not a worker's copy
 
 
 _COMPILED: set = set()

@@ -1,4 +1,7 @@
-"""Plain-data records (JSON-ready dicts) of evaluations, with the unit in every key."""
+"""Plain-data records (JSON-ready dicts) of evaluations, with the unit in every key.
+
+The keys and units come from :mod:`linkwear.quantities` (each quantity's ``evaluate_json`` name and record unit);
+the record's layout (head, ``gait``, ``pins``, totals and checks) is the ``linkwear evaluate --json`` contract."""
 
 from __future__ import annotations
 
@@ -6,8 +9,8 @@ import math
 
 import numpy as np
 
+from .. import quantities
 from ..evaluate import Evaluation
-from ..units import m_to_mm
 
 
 def evaluation_record(ev: Evaluation, design: int = 0) -> dict:
@@ -45,60 +48,65 @@ def _strict(value, path, reasons):
     return value
 
 
-def _record(ev: Evaluation, design: int) -> dict:
+_HEAD = ("assembles", "margin")
+"""The quantities of a record's head (with the mechanism, the lengths and the settings); the rest follow the
+table's order: the gait section, the pins, then the totals and checks."""
+
+
+def _record_number(q, value):
+    """One value of quantity ``q`` as a record holds it: a float in its record unit, an int, a bool or its word."""
+    if q.kind == "bool":
+        return q.labels[bool(value)] if q.labels else bool(value)
+    if q.kind == "int":
+        return int(value)
+    return float(q.to_record(value))
+
+
+def _section(ev: Evaluation, design: int, prefix: str) -> dict:
+    """The per-design quantities whose ``evaluate_json`` key starts with ``prefix``, keyed by the rest of it."""
+    out = {}
+    for name in quantities.in_scope("design"):
+        q = quantities.quantity(name)
+        key = q.contracts.get("evaluate_json", "")
+        rest = key[len(prefix) :]
+        if key.startswith(prefix) and "." not in rest and name not in _HEAD:
+            out[rest] = _record_number(q, ev[name][design])
+    return out
+
+
+def _pins(ev: Evaluation, design: int) -> list:
+    names = [n for n in quantities.in_scope("pin") if "evaluate_json" in quantities.quantity(n).contracts]
+    values = {n: ev[n][design] for n in names}
+    return [
+        {"name": pin.name, "point": pin.point, "bodies": list(pin.bodies)}
+        | {quantities.pin_key(n): _record_number(quantities.quantity(n), values[n][p]) for n in names}
+        for p, pin in enumerate(ev.mechanism.pins)
+    ]
+
+
+def _head(ev: Evaluation, design: int) -> dict:
     s = ev.settings
-    record = {
+    key = {n: quantities.quantity(n).contracts["evaluate_json"] for n in _HEAD + ("lengths",)}
+    return {
         "mechanism": ev.mechanism.name,
         "source": ev.mechanism.source,
         "assembly": ev.assembly,
         "angles": int(s.angles),
-        "assembles": bool(ev.assembles[design]),
-        "lengths_mm": ev.lengths_mm(design),
+        key["assembles"]: bool(ev.assembles[design]),
+        key["lengths"]: ev.lengths_mm(design),
         "settings": {k: v for k, v in s.record().items() if k != "angles"},
-        "assembly_margin": float(ev.margin[design]),
+        key["margin"]: float(ev.margin[design]),
     }
+
+
+def _record(ev: Evaluation, design: int) -> dict:
+    record = _head(ev, design)
     if not ev.assembles[design]:
         record["failure"] = ev.failure(design)
         return record
-    record["gait"] = {
-        "duty": float(ev.duty[design]),
-        "step_mm": float(m_to_mm(ev.step[design])),
-        "clearance_mm": float(m_to_mm(ev.clearance[design])),
-        "flatness": float(ev.flatness[design]),
-        "ripple": float(ev.ripple[design]),
-    }
-    record["pins"] = [
-        {
-            "name": pin.name,
-            "point": pin.point,
-            "bodies": list(pin.bodies),
-            "rotation_rad": float(ev.rotation[design, p]),
-            "net_turns": int(ev.net_turns[design, p]),
-            "regime": "slip-dominated" if ev.slip_dominated[design, p] else "load-dominated",
-            "mean_force_N": float(ev.mean_force[design, p]),
-            "peak_force_N": float(ev.peak_force[design, p]),
-            "wear_mean_m3": float(ev.wear_mean[design, p]),
-            "wear_exact_m3": float(ev.wear_exact[design, p]),
-        }
-        for p, pin in enumerate(ev.mechanism.pins)
-    ]
-    record.update(
-        {
-            "wear_total_mean_m3": float(ev.wear_total_mean[design]),
-            "wear_total_exact_m3": float(ev.wear_total_exact[design]),
-            "crank_wear_share": float(ev.crank_share[design]),
-            "crank_torque_peak_Nm": float(ev.crank_torque_peak[design]),
-            "crank_torque_max_Nm": float(ev.crank_torque_max[design]),
-            "crank_torque_min_Nm": float(ev.crank_torque_min[design]),
-            "crank_torque_cycle_integral_Nm_rad": float(ev.crank_torque_integral[design]),
-            "energy_check_max_rel_diff": float(ev.energy_check[design]),
-            "power_balance_residual": float(ev.power_residual[design]),
-            "newton_euler_residual": float(ev.newton_euler_residual[design]),
-            "cond_max": float(ev.cond_max[design]),
-            "ill_conditioned_angles": int(ev.n_ill[design]),
-            "singular": bool(ev.singular[design]),
-        }
-    )
+    record["gait"] = _section(ev, design, "gait.")
+    record["pins"] = _pins(ev, design)
+    record.update(_section(ev, design, ""))
     if record["singular"]:
         record["singular_reason"] = (
             f"{int(ev.n_ill[design])} crank angle(s) with cond(Phi_q^T) above {ev.settings.cond_threshold:g}: the "
