@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import math
-import numbers
 import sys
 import warnings
 from collections.abc import Mapping

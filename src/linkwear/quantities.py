@@ -274,14 +274,15 @@ def _unknown(name, known: list, what: str) -> str:
 
 # ------------------------------------------------------------------------------------------ record look-ups
 def record_value(record: dict, name: str):
-    """A per-design quantity of an ``evaluate --json`` record, in its record unit (``step``: mm).
+    """A per-design quantity (or the link lengths) of an ``evaluate --json`` record, in its record unit (``step``:
+    mm; ``lengths``: the mapping link -> mm).
 
     Raises :class:`UnknownQuantityError` for a name that is not in the table, and :class:`MissingQuantityError`
     when the record does not hold it (a quantity of another scope, or a record without it).
     """
     q = quantity(name)
     path = q.contracts.get("evaluate_json")
-    if q.scope != "design" or path is None:
+    if q.scope not in ("design", "link") or path is None:
         raise MissingQuantityError(f"The quantity {name!r} ({q.scope} scope) is not a per-design number of an "
                                    "evaluate record.")  # fmt: skip
     node = record

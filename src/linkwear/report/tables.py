@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import quantities
+
 
 def text_table(headers: list, rows: list, *, align: str | None = None) -> str:
     """A fixed-width text table; ``align`` holds one of 'l'/'r' per column (default: first left, rest right)."""
@@ -36,54 +38,68 @@ def evaluation_text(record: dict) -> str:
         return "\n".join(out)
     if record.get("singular"):
         out += [f"SINGULAR: {record['singular_reason']}.", ""]
-    g = record["gait"]
-    out += [
-        "Gait",
-        text_table(
-            ["metric", "value", "unit"],
-            [
-                ["duty", f"{g['duty']:.4f}", "-"],
-                ["step", f"{g['step_mm']:.2f}", "mm"],
-                ["clearance", f"{g['clearance_mm']:.2f}", "mm"],
-                ["flatness", f"{g['flatness']:.4f}", "-"],
-                ["ripple", f"{g['ripple']:.4f}", "-"],
-            ],
-            align="lrl",
-        ),
-        "",
-        "Pins (wear per cycle, 1e-15 m^3)",
-        text_table(
-            ["pin", "rotation [rad]", "regime", "mean |F| [N]", "peak |F| [N]", "wear mean", "wear exact"],
-            [
-                [
-                    p["name"], f"{p['rotation_rad']:.3f}", p["regime"], f"{p['mean_force_N']:.3f}",
-                    f"{p['peak_force_N']:.2f}", f"{p['wear_mean_m3'] * 1e15:.3f}", f"{p['wear_exact_m3'] * 1e15:.3f}",
-                ]  # fmt: skip
-                for p in record["pins"]
-            ]
-            + [["total", "", "", "", "", f"{record['wear_total_mean_m3'] * 1e15:.3f}",
-                f"{record['wear_total_exact_m3'] * 1e15:.3f}"]],  # fmt: skip
-            align="lrlrrrr",
-        ),
-        "",
-        f"crank torque peak |tau| {_f(record['crank_torque_peak_Nm'], '.4f')} N m (driving max "
-        f"{_f(record.get('crank_torque_max_Nm'), '.4f')}, braking min {_f(record.get('crank_torque_min_Nm'), '.4f')}"
-        f" N m); crank bearing share of wear {100 * record['crank_wear_share']:.1f} %",
-        "",
-        "Checks",
-        text_table(
-            ["check", "value"],
-            [
-                ["energy-method torque, max rel. diff", f"{record['energy_check_max_rel_diff']:.2e}"],
-                ["power balance residual (finite differences)", f"{record['power_balance_residual']:.2e}"],
-                ["crank torque cycle integral [N m rad]", f"{record['crank_torque_cycle_integral_Nm_rad']:.2e}"],
-                ["Newton-Euler residual, worst body", f"{record['newton_euler_residual']:.2e}"],
-                ["max cond(Phi_q^T)", _f(record["cond_max"], ".3e", _missing(record, "cond_max"))],
-                ["angles solved by least squares", str(record["ill_conditioned_angles"])],
-            ],
-        ),
-    ]
+    out += ["Gait", _gait_table(record), "", f"Pins (wear per cycle, {Q('wear_mean').display_unit})",
+            _pin_table(record), "", _torque_line(record), "", "Checks", _check_table(record)]  # fmt: skip
     return "\n".join(out)
+
+
+Q = quantities.quantity
+
+_GAIT_ROWS = ("duty", "step", "clearance", "flatness", "ripple")
+_PIN_COLUMNS = ("rotation", "slip_dominated", "mean_force", "peak_force", "wear_mean", "wear_exact")
+_PIN_TOTALS = {"wear_mean": "wear_total_mean", "wear_exact": "wear_total_exact"}
+"""The per-pin columns whose total row is a per-design quantity."""
+_CHECK_ROWS = ("energy_check", "power_residual", "crank_torque_integral", "newton_euler_residual", "cond_max",
+               "n_ill")  # fmt: skip
+"""The rows of the tables of ``linkwear evaluate``, by quantity: labels, units and formats come from the table of
+quantities (:mod:`linkwear.quantities`)."""
+
+
+def _shown(name: str, value, reason: str | None = None) -> str:
+    """A record's value of a quantity in its display unit and format (or the reason it is missing)."""
+    q = Q(name)
+    if isinstance(value, str):
+        return value
+    return _f(None if value is None else q.to_display(value), q.fmt, reason)
+
+
+def _gait_table(record: dict) -> str:
+    rows = [[Q(n).label, _shown(n, quantities.record_value(record, n)), Q(n).display_unit] for n in _GAIT_ROWS]
+    return text_table(["metric", "value", "unit"], rows, align="lrl")
+
+
+def _pin_table(record: dict) -> str:
+    unit_in_title = Q("wear_mean").display_unit
+    headers = ["pin"] + [Q(n).label if Q(n).display_unit == unit_in_title else Q(n).header() for n in _PIN_COLUMNS]
+    values = {n: quantities.pin_values(record, n) for n in _PIN_COLUMNS}
+    rows = [[p["name"]] + [_shown(n, values[n][k]) for n in _PIN_COLUMNS] for k, p in enumerate(record["pins"])]
+    total = [_shown(_PIN_TOTALS[n], quantities.record_value(record, _PIN_TOTALS[n])) if n in _PIN_TOTALS else ""
+             for n in _PIN_COLUMNS]  # fmt: skip
+    return text_table(headers, rows + [["total"] + total], align="lrlrrrr")
+
+
+def _optional(record: dict, name: str):
+    """A record's value of a quantity that records of older versions may lack (None then)."""
+    try:
+        return quantities.record_value(record, name)
+    except quantities.MissingQuantityError:
+        return None
+
+
+def _torque_line(record: dict) -> str:
+    value = {n: quantities.record_value(record, n) for n in ("crank_torque_peak", "crank_share")}
+    value |= {n: _optional(record, n) for n in ("crank_torque_max", "crank_torque_min")}
+    peak, top, bottom = (_shown(n, value[n]) for n in ("crank_torque_peak", "crank_torque_max", "crank_torque_min"))
+    unit = Q("crank_torque_peak").display_unit
+    return (f"{Q('crank_torque_peak').label} {peak} {unit} ({Q('crank_torque_max').label} {top}, "
+            f"{Q('crank_torque_min').label} {bottom} {unit}); {Q('crank_share').label} "
+            f"{100 * value['crank_share']:.1f} %")  # fmt: skip
+
+
+def _check_table(record: dict) -> str:
+    rows = [[Q(n).header(), _shown(n, quantities.record_value(record, n), _missing(record, Q(n).contracts[
+        "evaluate_json"]))] for n in _CHECK_ROWS]  # fmt: skip
+    return text_table(["check", "value"], rows)
 
 
 def _nan_for_null(record: dict) -> dict:
@@ -184,15 +200,33 @@ def table_nsga(results: dict):
                  label="tab:nsga")  # fmt: skip
 
 
+def _value(name: str):
+    """A look-up of a per-design quantity of an evaluate record, in its record unit (checked against the table
+    of quantities now, so that a renamed quantity fails at import, not as a silently empty cell)."""
+    quantities.quantity(name)
+    return lambda r: quantities.record_value(r, name)
+
+
+def _display(name: str):
+    """The same look-up, in the quantity's display unit (1e-15 m^3 for wear)."""
+    q = quantities.quantity(name)
+    return lambda r: q.to_display(quantities.record_value(r, name))
+
+
+def _peak_pin_wear(r: dict):
+    return quantities.quantity("wear_mean").to_display(max(quantities.pin_values(r, "wear_mean")))
+
+
 _CMP_ROWS = (
-    ("flatness", "stance flatness", lambda r: r["gait"]["flatness"]),
-    ("ripple", "velocity ripple", lambda r: r["gait"]["ripple"]),
-    ("step_mm", "step length [mm]", lambda r: r["gait"]["step_mm"]),
-    ("clearance_mm", "ground clearance [mm]", lambda r: r["gait"]["clearance_mm"]),
-    ("duty", "duty factor", lambda r: r["gait"]["duty"]),
-    ("wear_total", "total wear [1e-15 m^3]", lambda r: 1e15 * r["wear_total_mean_m3"]),
-    ("wear_peak", "peak pin wear [1e-15 m^3]", lambda r: 1e15 * max(p["wear_mean_m3"] for p in r["pins"])),
+    ("flatness", "stance flatness", _value("flatness")),
+    ("ripple", "velocity ripple", _value("ripple")),
+    ("step_mm", "step length [mm]", _value("step")),
+    ("clearance_mm", "ground clearance [mm]", _value("clearance")),
+    ("duty", "duty factor", _value("duty")),
+    ("wear_total", "total wear [1e-15 m^3]", _display("wear_total_mean")),
+    ("wear_peak", "peak pin wear [1e-15 m^3]", _peak_pin_wear),
 )
+"""The rows of Table tab:cmp: the key of :data:`paper_claims.COMPARISON`, the label, and linkwear's value."""
 
 
 def table_comparison(results: dict, mode: str):
@@ -243,6 +277,10 @@ def table_lengths(results: dict, mode: str):
 _FAMILY_KEYS = (("f1", "f1", 1), ("f2", "f2", 1), ("wear", "wear_total", 1), ("flatness", "flatness", 1),
                 ("ripple", "ripple", 1), ("step", "step", 1), ("clearance", "clearance", 1),
                 ("max_link_change", "max_link_change", 1))  # fmt: skip
+"""Table tab:family's rows: the paper's label, the key of the front rows (a quantity of the table; the changes
+against Jansen are keyed by it), and a scale."""
+for _, _key, _ in _FAMILY_KEYS:
+    quantities.quantity(_key)  # a renamed quantity fails here, at import
 
 
 def family_picks(rows: list, representative: dict | None, n: int = 4) -> list:
@@ -298,7 +336,8 @@ def table_per_joint(results: dict, mode: str):
     from .latex import Table
 
     recs = {k: _design_record(results, mode, k) for k in ("jansen", "representative", "paper_design")}
-    wear = {k: ([1e15 * p["wear_mean_m3"] for p in r["pins"]] if r else None) for k, r in recs.items()}
+    shown = quantities.quantity("wear_mean").to_display
+    wear = {k: ([shown(v) for v in quantities.pin_values(r, "wear_mean")] if r else None) for k, r in recs.items()}
     names = [p["name"] for p in recs["jansen"]["pins"]]
     rows = []
     for n, name in enumerate(names + ["total"]):

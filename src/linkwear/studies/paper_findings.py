@@ -12,10 +12,16 @@ from __future__ import annotations
 
 import math
 
+from ..quantities import QuantityError, pin_value, pin_values, record_value
 from . import paper_claims as pc
 
 SIGMA_1, SIGMA_2 = 1.0, 2.0
 """The tolerance levels the paper quotes [% of each length]."""
+
+
+V = record_value
+"""A per-design quantity of an evaluate record, by its name in :mod:`linkwear.quantities` (an unknown name or a
+record without it raises :class:`linkwear.quantities.QuantityError`)."""
 
 
 # ----------------------------------------------------------------------------------------------- views
@@ -36,28 +42,24 @@ class _Mode:
     def design(self, key: str) -> dict | None:
         """The evaluation record of a design (None when there is none or it does not assemble)."""
         rec = self.r["representative"]["record"] if key == "representative" else self.r["evaluate"][key]
-        return rec if rec is not None and rec["assembles"] else None
+        return rec if rec is not None and record_value(rec, "assembles") else None
 
     def designs(self) -> list:
         """Every record that assembles: Jansen, the representative, the paper's lengths."""
         return [d for d in (self.jansen, self.design("representative"), self.design("paper_design")) if d]
 
 
-def _pins(rec: dict, key: str) -> list:
-    return [p[key] for p in rec["pins"]]
+_pins = pin_values  # a per-pin quantity of an evaluate record, by its name in linkwear.quantities
+_pin = pin_value
 
 
-def _pin(rec: dict, name: str, key: str) -> float:
-    return next(p[key] for p in rec["pins"] if p["name"] == name)
-
-
-def _argmax_pin(rec: dict, key: str) -> str:
-    values = _pins(rec, key)
+def _argmax_pin(rec: dict, name: str) -> str:
+    values = _pins(rec, name)
     return rec["pins"][values.index(max(values))]["name"]
 
 
 def _ratio(d: dict, j: dict, name: str) -> float:
-    return d["gait"][name] / j["gait"][name]
+    return record_value(d, name) / record_value(j, name)
 
 
 def _level(m: _Mode, key: str, sigma: float) -> dict | None:
@@ -93,31 +95,31 @@ def _sobol_top(m: _Mode, n: int = 2) -> list:
 # ------------------------------------------------------------------------------------------ extractors
 def _jansen_extractors() -> dict:
     J = lambda m: m.jansen  # noqa: E731
-    gait = {"jansen_duty": "duty", "jansen_step": "step_mm", "jansen_clearance": "clearance_mm",
+    gait = {"jansen_duty": "duty", "jansen_step": "step", "jansen_clearance": "clearance",
             "jansen_flatness": "flatness", "jansen_ripple": "ripple"}  # fmt: skip
-    out = {cid: (lambda m, k, g=g: J(m)["gait"][g]) for cid, g in gait.items()}
+    out = {cid: (lambda m, k, g=g: V(J(m), g)) for cid, g in gait.items()}
     out.update({
         "dof": lambda m, k: m.r["evaluate"]["dof"],
-        "jansen_wear_total": lambda m, k: 1e15 * J(m)["wear_total_mean_m3"],
-        "mean_force_gap": lambda m, k: J(m)["wear_total_exact_m3"] / J(m)["wear_total_mean_m3"] - 1.0,
-        "crank_share": lambda m, k: J(m)["crank_wear_share"],
-        "peak_force_G": lambda m, k: _pin(J(m), "G (c-ground)", "peak_force_N"),
-        "peak_force_pin": lambda m, k: _argmax_pin(J(m), "peak_force_N"),
-        "peak_force_range": lambda m, k: [min(_pins(J(m), "peak_force_N")), max(_pins(J(m), "peak_force_N"))],
-        "torque_peak": lambda m, k: J(m)["crank_torque_peak_Nm"],
-        "torque_integral": lambda m, k: abs(J(m)["crank_torque_cycle_integral_Nm_rad"])
-        / (2 * math.pi * J(m)["crank_torque_peak_Nm"]),
-        "cond_max": lambda m, k: max(d["cond_max"] for d in m.designs()),
-        "n_ill": lambda m, k: max(d["ill_conditioned_angles"] for d in m.designs()),
-        "energy_torque": lambda m, k: max(d["energy_check_max_rel_diff"] for d in m.designs()),
-        "power_balance": lambda m, k: max(d["power_balance_residual"] for d in m.designs()),
-        "assembly_mode": lambda m, k: m.all["strandbeest"]["evaluate"]["jansen"]["gait"]["duty"]
+        "jansen_wear_total": lambda m, k: 1e15 * V(J(m), "wear_total_mean"),
+        "mean_force_gap": lambda m, k: V(J(m), "wear_total_exact") / V(J(m), "wear_total_mean") - 1.0,
+        "crank_share": lambda m, k: V(J(m), "crank_share"),
+        "peak_force_G": lambda m, k: _pin(J(m), "G (c-ground)", "peak_force"),
+        "peak_force_pin": lambda m, k: _argmax_pin(J(m), "peak_force"),
+        "peak_force_range": lambda m, k: [min(_pins(J(m), "peak_force")), max(_pins(J(m), "peak_force"))],
+        "torque_peak": lambda m, k: V(J(m), "crank_torque_peak"),
+        "torque_integral": lambda m, k: abs(V(J(m), "crank_torque_integral"))
+        / (2 * math.pi * V(J(m), "crank_torque_peak")),
+        "cond_max": lambda m, k: max(V(d, "cond_max") for d in m.designs()),
+        "n_ill": lambda m, k: max(V(d, "n_ill") for d in m.designs()),
+        "energy_torque": lambda m, k: max(V(d, "energy_check") for d in m.designs()),
+        "power_balance": lambda m, k: max(V(d, "power_residual") for d in m.designs()),
+        "assembly_mode": lambda m, k: V(m.all["strandbeest"]["evaluate"]["jansen"], "duty")
         if m.mode == "paper" else None,
-        "paper_design_physical": lambda m, k: m.all["strandbeest"]["evaluate"]["paper_design"]["assembles"]
+        "paper_design_physical": lambda m, k: V(m.all["strandbeest"]["evaluate"]["paper_design"], "assembles")
         if m.mode == "paper" else None,
     })  # fmt: skip
     for n in range(len(pc.PIN_NAMES)):
-        out[f"pin_wear_jansen_{n}"] = lambda m, k, n=n: 1e15 * J(m)["pins"][n]["wear_mean_m3"]
+        out[f"pin_wear_jansen_{n}"] = lambda m, k, n=n: 1e15 * _pins(J(m), "wear_mean")[n]
     return out
 
 
@@ -129,26 +131,26 @@ def _design_extractors() -> dict:
 
         return wrapped
 
-    gait = {"opt_flatness": "flatness", "opt_ripple": "ripple", "opt_step": "step_mm", "opt_clearance": "clearance_mm",
+    gait = {"opt_flatness": "flatness", "opt_ripple": "ripple", "opt_step": "step", "opt_clearance": "clearance",
             "opt_duty": "duty"}  # fmt: skip
-    out = {cid: on(lambda d, j, m, k, g=g: d["gait"][g]) for cid, g in gait.items()}
+    out = {cid: on(lambda d, j, m, k, g=g: V(d, g)) for cid, g in gait.items()}
     out.update({
-        "opt_wear_total": on(lambda d, j, m, k: 1e15 * d["wear_total_mean_m3"]),
-        "r_wear": on(lambda d, j, m, k: 1.0 - d["wear_total_mean_m3"] / j["wear_total_mean_m3"]),
-        "r_peak": on(lambda d, j, m, k: 1.0 - max(_pins(d, "wear_mean_m3")) / max(_pins(j, "wear_mean_m3"))),
+        "opt_wear_total": on(lambda d, j, m, k: 1e15 * V(d, "wear_total_mean")),
+        "r_wear": on(lambda d, j, m, k: 1.0 - V(d, "wear_total_mean") / V(j, "wear_total_mean")),
+        "r_peak": on(lambda d, j, m, k: 1.0 - max(_pins(d, "wear_mean")) / max(_pins(j, "wear_mean"))),
         "r_flat": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "flatness")),
         "r_vrip": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "ripple")),
-        "r_step": on(lambda d, j, m, k: _ratio(d, j, "step_mm") - 1.0),
-        "r_clear": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "clearance_mm")),
+        "r_step": on(lambda d, j, m, k: _ratio(d, j, "step") - 1.0),
+        "r_clear": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "clearance")),
         "r_duty": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "duty")),
-        "r_link": on(lambda d, j, m, k: max(abs(d["lengths_mm"][n] / v - 1.0) for n, v in j["lengths_mm"].items())),
-        "r_wear_exact": on(lambda d, j, m, k: 1.0 - d["wear_total_exact_m3"] / j["wear_total_exact_m3"]),
-        "life_gain": on(lambda d, j, m, k: j["wear_total_mean_m3"] / d["wear_total_mean_m3"]),
+        "r_link": on(lambda d, j, m, k: max(abs(V(d, "lengths")[n] / v - 1.0) for n, v in V(j, "lengths").items())),
+        "r_wear_exact": on(lambda d, j, m, k: 1.0 - V(d, "wear_total_exact") / V(j, "wear_total_exact")),
+        "life_gain": on(lambda d, j, m, k: V(j, "wear_total_mean") / V(d, "wear_total_mean")),
         "pin_change_range": on(lambda d, j, m, k: [min(_pin_changes(d, j)), max(_pin_changes(d, j))]),
         "pins_all_lower": on(lambda d, j, m, k: all(c < 0 for c in _pin_changes(d, j))),
-        "pin_change_G": on(lambda d, j, m, k: _pin(d, "G (c-ground)", "wear_mean_m3")
-                           / _pin(j, "G (c-ground)", "wear_mean_m3") - 1.0),
-        "opt_peak_pin": on(lambda d, j, m, k: _argmax_pin(d, "wear_mean_m3")),
+        "pin_change_G": on(lambda d, j, m, k: _pin(d, "G (c-ground)", "wear_mean")
+                           / _pin(j, "G (c-ground)", "wear_mean") - 1.0),
+        "opt_peak_pin": on(lambda d, j, m, k: _argmax_pin(d, "wear_mean")),
         "r_envelope": on(lambda d, j, m, k: _envelope(m, k, "band")),
         "envelope_dip": on(lambda d, j, m, k: _envelope(m, k, "min_at_fastest_lightest")),
         "tol_feasible_1": on(lambda d, j, m, k: _tol(m, k, SIGMA_1, "feasible_fraction")),
@@ -157,12 +159,12 @@ def _design_extractors() -> dict:
         "tol_mean_2": on(lambda d, j, m, k: _tol(m, k, SIGMA_2, "mean_reduction")),
     })  # fmt: skip
     for n in range(len(pc.PIN_NAMES)):
-        out[f"pin_wear_optimised_{n}"] = on(lambda d, j, m, k, n=n: 1e15 * d["pins"][n]["wear_mean_m3"])
+        out[f"pin_wear_optimised_{n}"] = on(lambda d, j, m, k, n=n: 1e15 * _pins(d, "wear_mean")[n])
     return out
 
 
 def _pin_changes(d: dict, j: dict) -> list:
-    return [a / b - 1.0 for a, b in zip(_pins(d, "wear_mean_m3"), _pins(j, "wear_mean_m3"), strict=True)]
+    return [a / b - 1.0 for a, b in zip(_pins(d, "wear_mean"), _pins(j, "wear_mean"), strict=True)]
 
 
 def _envelope(m: _Mode, key: str, field: str):
@@ -252,8 +254,15 @@ def _note(c: pc.Claim, m: _Mode) -> str | None:
 
 # ---------------------------------------------------------------------------------------------- entries
 def _value(c: pc.Claim, m: _Mode, key: str = "representative"):
+    """linkwear's value of claim ``c``, or None where the results cannot give one (no such design, no data).
+
+    A quantity look-up that fails (:class:`linkwear.quantities.QuantityError`: a name not in the table, or a record
+    without it) is raised, never turned into None: a renamed quantity must not flip a claim's verdict.
+    """
     try:
         return _clean(EXTRACTORS[c.id](m, key))
+    except QuantityError:
+        raise
     except (KeyError, TypeError, ValueError, ZeroDivisionError, StopIteration):
         return None
 
@@ -291,12 +300,12 @@ def claim_entries(results: dict) -> list:
 
 # --------------------------------------------------------------------------------------------- findings
 def _metrics(rec: dict) -> dict:
-    g = rec["gait"]
     return {
-        "duty": g["duty"], "step_mm": g["step_mm"], "clearance_mm": g["clearance_mm"], "flatness": g["flatness"],
-        "ripple": g["ripple"], "wear_total_1e15_m3": 1e15 * rec["wear_total_mean_m3"],
-        "crank_share": rec["crank_wear_share"], "crank_torque_peak_Nm": rec["crank_torque_peak_Nm"],
-        "peak_force_N": max(_pins(rec, "peak_force_N")), "peak_force_pin": _argmax_pin(rec, "peak_force_N"),
+        "duty": V(rec, "duty"), "step_mm": V(rec, "step"), "clearance_mm": V(rec, "clearance"),
+        "flatness": V(rec, "flatness"), "ripple": V(rec, "ripple"),
+        "wear_total_1e15_m3": 1e15 * V(rec, "wear_total_mean"), "crank_share": V(rec, "crank_share"),
+        "crank_torque_peak_Nm": V(rec, "crank_torque_peak"), "peak_force_N": max(_pins(rec, "peak_force")),
+        "peak_force_pin": _argmax_pin(rec, "peak_force"),
     }  # fmt: skip
 
 
@@ -309,9 +318,9 @@ def assembly_modes(results: dict) -> dict:
         out[mode] = {
             "foot_theta0_mm": ev["foot_theta0_mm"],
             "jansen": _metrics(ev["jansen"]),
-            "paper_design_assembles": paper_design["assembles"],
+            "paper_design_assembles": V(paper_design, "assembles"),
             "paper_design_failure": paper_design.get("failure_message"),
-            "paper_design": _metrics(paper_design) if paper_design["assembles"] else None,
+            "paper_design": _metrics(paper_design) if V(paper_design, "assembles") else None,
         }
     return out
 
@@ -368,7 +377,7 @@ def _physical_statements(results: dict) -> list:
         f"at {j['peak_force_pin']}.",
         "The paper's optimised lengths cannot be built as a physical leg: they do not assemble in its mode"
         + (f" (step {pd['failure']['step']!r} cannot close)." if pd.get("failure") else ".")
-        if not pd["assembles"] else "The paper's optimised lengths assemble as a physical leg.",
+        if not V(pd, "assembles") else "The paper's optimised lengths assemble as a physical leg.",
     ]  # fmt: skip
     return out + _physical_study_statements(beest)
 
