@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import math
+import numbers
 import sys
 import warnings
 from collections.abc import Mapping
@@ -280,7 +281,9 @@ class Evaluation(Mapping):
         q = quantities.quantity(name)
         if q.study or (name not in _FIELD_NAMES and not hasattr(type(self), name)):
             raise quantities.MissingQuantityError(
-                f"The quantity {name!r} is not one of an Evaluation (it is {q.description}); see linkwear.quantities."
+                f"The quantity {name!r} ({q.description}) is "
+                + ("one of the studies" if q.study else "not held by an Evaluation")
+                + ", not of an Evaluation; see linkwear.quantities."
             )
         if name in TRACES and getattr(self, name) is None:
             raise quantities.MissingQuantityError(
@@ -297,6 +300,12 @@ class Evaluation(Mapping):
 
     def __contains__(self, name) -> bool:
         return name in tuple(self)
+
+    def take(self, designs) -> Evaluation:
+        """The Evaluation of some of the designs: ``designs`` is an index, a slice or a mask of the design axis."""
+        index = slice(designs, designs + 1) if isinstance(designs, numbers.Integral) else designs
+        values = {n: getattr(self, n) for n in _FIELD_NAMES if n not in ("mechanism", "assembly", "settings", "theta")}
+        return dataclasses.replace(self, **{n: None if v is None else v[index] for n, v in values.items()})
 
     @classmethod
     def concat(cls, chunks) -> Evaluation:

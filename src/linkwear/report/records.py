@@ -48,6 +48,17 @@ def _strict(value, path, reasons):
     return value
 
 
+DESCRIPTIVE_KEYS = {
+    "mechanism": "the mechanism's name", "source": "where its description comes from", "assembly": "the mode",
+    "angles": "crank-angle samples (a setting)", "settings": "the operating point and model constants",
+    "failure": "where a design that does not assemble fails", "gait": "the section of the gait quantities",
+    "pins": "the per-pin entries", "pins[].name": "the pin's name", "pins[].point": "the pin's point",
+    "pins[].bodies": "the pin's two bodies", "singular_reason": "why a design is singular",
+    "null_reasons": "why a number is null",
+}  # fmt: skip
+"""The keys of an evaluate record that are not quantities of :mod:`linkwear.quantities` (their sub-keys are not
+quantities either)."""
+
 _HEAD = ("assembles", "margin")
 """The quantities of a record's head (with the mechanism, the lengths and the settings); the rest follow the
 table's order: the gait section, the pins, then the totals and checks."""
