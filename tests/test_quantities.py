@@ -85,11 +85,25 @@ def test_the_metrics_records_and_front_csv_columns_map_to_the_table(jansen, batc
 
     metrics = optimize.design_metrics(evaluate_batch(jansen, batch, assembly="paper", settings=SMALL), "mean")
     assert set(metrics) <= set(QUANTITIES)  # the studies' metrics are keyed by the registry names
-    summary = quantities.contract_names("summary_json")
-    assert set(optimize.metric_record({k: v[0] for k, v in metrics.items()})) <= set(summary)
+    one = {k: v[0] for k, v in metrics.items()}
+    record = optimize.metric_record(one)
+    names = [quantities.from_contract("summary_json", key).name for key in record]
+    assert record == {quantities.quantity(n).contracts["summary_json"]: float(quantities.quantity(n).to_record(one[n]))
+                      for n in names}  # the table gives the record: names, units and values, bit for bit # fmt: skip
     assert set(optimize.METRICS) <= set(QUANTITIES)  # summary.json's "changes" are keyed by them
     front = quantities.contract_names("front_csv")
     assert set(FRONT_CSV_METRICS) <= set(front) and quantities.quantity("lengths").contracts["front_csv"] == "{link}_mm"
+
+
+def test_the_front_csv_columns_and_scales_come_from_the_table():
+    names = ("flatness", "ripple", "step", "clearance", "duty", "wear_total", "wear_peak", "wear_total_mean",
+             "wear_total_exact", "crank_torque_peak", "margin")  # fmt: skip
+    columns = [quantities.csv_column(n) for n in names]
+    assert [c for c, _ in columns] == list(FRONT_CSV_METRICS[2:-2])
+    assert dict(zip(names, (s for _, s in columns), strict=True)) == {n: 1e3 if n in ("step", "clearance") else 1.0
+                                                                       for n in names}  # fmt: skip
+    with pytest.raises(MissingQuantityError):
+        quantities.csv_column("cond_max")
 
 
 def test_the_fast_summary_names_map_to_the_table():

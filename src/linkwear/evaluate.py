@@ -301,6 +301,9 @@ class Evaluation(Mapping):
     def __contains__(self, name) -> bool:
         return name in tuple(self)
 
+    __eq__ = object.__eq__  # identity: arrays have no single truth value (compare the fields with numpy)
+    __hash__ = object.__hash__
+
     def take(self, designs) -> Evaluation:
         """The Evaluation of some of the designs: ``designs`` is an index, a slice or a mask of the design axis."""
         index = slice(designs, designs + 1) if isinstance(designs, numbers.Integral) else designs

@@ -236,6 +236,15 @@ FRONT_CSV_SCALE = MappingProxyType({"step": 1e3, "clearance": 1e3})
 bit); kept so that its bytes do not change."""
 
 
+def csv_column(name: str) -> tuple:
+    """``(column, scale)`` of a quantity in ``front.csv``: the column's name and the factor its SI value is
+    multiplied by (:data:`FRONT_CSV_SCALE`, else 1)."""
+    q = quantity(name)
+    if "front_csv" not in q.contracts:
+        raise MissingQuantityError(f"The quantity {name!r} is not a column of front.csv.")
+    return q.contracts["front_csv"], FRONT_CSV_SCALE.get(name, 1.0)
+
+
 def quantity(name: str) -> Quantity:
     """The quantity called ``name``; :class:`UnknownQuantityError` (naming the close matches) if there is none."""
     try:
