@@ -196,3 +196,14 @@ def test_concat_refuses_evaluations_of_different_settings(jansen):
     b = evaluate(jansen, assembly="paper", settings=dataclasses.replace(SMALL, load=30.0))
     with pytest.raises(ValueError, match="one mechanism, assembly mode and settings"):
         Evaluation.concat([a, b])
+
+
+def test_checkpointed_blocks_read_back_are_the_same_evaluation(jansen, batch, tmp_path, monkeypatch):
+    from linkwear.studies import sensitivity
+
+    monkeypatch.setattr(sensitivity, "BLOCK", 8)
+    settings, ckpt = dataclasses.replace(SMALL, method="fast"), tmp_path / "blocks.npz"
+    fresh = sensitivity.evaluate_blocks(jansen, batch, assembly="paper", settings=settings, checkpoint=ckpt)
+    resumed = sensitivity.evaluate_blocks(jansen, batch, assembly="paper", settings=settings, checkpoint=ckpt)
+    _identical(resumed, fresh)
+    _identical(fresh, evaluate_batch(jansen, batch, assembly="paper", settings=settings))

@@ -292,7 +292,7 @@ class Evaluation(Mapping):
         return getattr(self, name)
 
     def __iter__(self):
-        stored = (n for n in _FIELD_NAMES if n in _PER_DESIGN and getattr(self, n) is not None)
+        stored = (n for n in PER_DESIGN_FIELDS if getattr(self, n) is not None)
         return iter((*stored, *_TOTALS))
 
     def __len__(self) -> int:
@@ -303,6 +303,19 @@ class Evaluation(Mapping):
 
     __eq__ = object.__eq__  # identity: arrays have no single truth value (compare the fields with numpy)
     __hash__ = object.__hash__
+
+    @classmethod
+    def from_arrays(cls, mechanism, assembly: str, settings: Settings, lengths, arrays) -> Evaluation:
+        """The Evaluation (without traces) of stored per-design arrays: ``arrays`` maps every name of an
+        Evaluation's mapping view (:meth:`keys`: the stored per-design and per-pin fields) to its array; ``settings``
+        as run (:attr:`settings`). Raises :class:`linkwear.quantities.MissingQuantityError` naming a missing one."""
+        names = PER_DESIGN_FIELDS
+        missing = [n for n in names if n not in arrays]
+        if missing:
+            raise quantities.MissingQuantityError(f"The stored arrays lack the quantities {', '.join(missing)}.")
+        values = {n: np.asarray(arrays[n]) for n in names}
+        return cls(mechanism=mechanism, assembly=assembly, settings=settings, lengths=np.asarray(lengths, dtype=float),
+                   theta=kinematics.crank_angles(settings.angles), **values)  # fmt: skip
 
     def take(self, designs) -> Evaluation:
         """The Evaluation of some of the designs: ``designs`` is an index, a slice or a mask of the design axis."""
@@ -341,6 +354,8 @@ class Evaluation(Mapping):
 _FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Evaluation))
 _PER_DESIGN = frozenset(quantities.in_scope("design") + quantities.in_scope("pin"))
 _TOTALS = ("wear_total_mean", "wear_total_exact")
+PER_DESIGN_FIELDS = tuple(n for n in _FIELD_NAMES if n in _PER_DESIGN)
+"""The stored per-design and per-pin fields of an Evaluation (its mapping view is these and the wear totals)."""
 
 _FINITE_FIELDS = (
     "duty", "step", "clearance", "flatness", "ripple", "rotation", "mean_force", "peak_force", "wear_mean",
@@ -412,9 +427,7 @@ def evaluate(
     mode = mech.assembly(assembly).name
     lengths = resolve_lengths(mech, lengths, lengths_mm, stacklevel=3)
     theta = kinematics.crank_angles(settings.angles)
-    method = _resolve_method(resolve_method(settings.method, lengths.shape[0], settings.angles))
-    if method == "fast" and _fast_too_large(mech):
-        method = "dense"
+    method = method_as_run(mech, settings.method, lengths.shape[0], settings.angles)
     check_memory(mech, mode, lengths.shape[0], settings.angles, method, traces,
                  "evaluate fewer designs or angles at once" + (", or pass traces=False" if traces else ""))  # fmt: skip
     if method == "fast":
@@ -438,6 +451,13 @@ def resolve_method(method: str, n_design: int, angles: int) -> str:
     if method != "auto":
         return method
     return "dense" if n_design * angles <= AUTO_DENSE_WORK else "fast"
+
+
+def method_as_run(mech, method: str, n_design: int, angles: int) -> str:
+    """The path :func:`evaluate` takes for ``method`` on a batch of ``n_design`` designs: :func:`resolve_method`,
+    then ``"dense"`` where numba is missing or the mechanism is too large for the fast path."""
+    method = _resolve_method(resolve_method(method, n_design, angles))
+    return "dense" if method == "fast" and _fast_too_large(mech) else method
 
 
 def _fast_too_large(mech) -> bool:

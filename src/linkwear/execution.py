@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidInputError, LinkwearError
-from .evaluate import Evaluation, Settings, evaluate
+from .evaluate import Evaluation, Settings, evaluate, method_as_run
 from .mechanism import Mechanism, load_mechanism
 
 BACKENDS = ("serial", "process", "dask")
@@ -592,10 +592,8 @@ def evaluate_batch(
     structure compiles a kernel, announced on stderr); pass ``method="dense"`` for the reference.
     """
     mech: Mechanism = load_mechanism(mechanism)
-    settings = settings or Settings()
+    settings = _batch_method(settings or Settings())
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
-    if settings.method == "auto":  # batch work: the fast path, whose numbers do not depend on the chunking (the
-        settings = dataclasses.replace(settings, method="fast")  # dense path's can differ in the last bits)
     executor = executor or Executor()
     at_once = executor.n_workers if executor.backend != "serial" else 1
     chunks = [lengths[a:b] for a, b in chunk_bounds(lengths.shape[0], executor.chunk_size, at_once)]
@@ -607,6 +605,20 @@ def evaluate_batch(
         if bar is not None:
             bar.close()
     return dataclasses.replace(Evaluation.concat(parts), mechanism=mech)  # the caller's object, not a worker's copy
+
+
+def _batch_method(settings: Settings) -> Settings:
+    """Batch work takes the fast path for ``"auto"``: its numbers do not depend on the chunking (the dense path's
+    can differ in the last bits)."""
+    return dataclasses.replace(settings, method="fast") if settings.method == "auto" else settings
+
+
+def batch_settings(mechanism, settings: Settings | None = None) -> Settings:
+    """The settings (as run) that the Evaluation of :func:`evaluate_batch` records for ``settings``: the path that
+    ``"auto"`` means there, or ``"dense"`` where the fast path cannot run (see :func:`linkwear.evaluate.evaluate`)."""
+    settings = _batch_method(settings or Settings())
+    method = method_as_run(load_mechanism(mechanism), settings.method, 1, settings.angles)
+    return settings if method == settings.method else dataclasses.replace(settings, method=method)
 
 
 _COMPILED: set = set()

@@ -19,8 +19,8 @@ import numpy as np
 
 from .. import kinematics
 from ..errors import InvalidInputError
-from ..evaluate import Settings
-from ..execution import SUMMARY_FIELDS, Executor, evaluate_batch, progress_bar, spawn_seeds
+from ..evaluate import PER_DESIGN_FIELDS, Evaluation, Settings
+from ..execution import Executor, batch_settings, evaluate_batch, progress_bar, spawn_seeds
 from ..mechanism import load_mechanism
 from ..space import DesignSpace
 from ..wear import WEAR_FORMS
@@ -70,7 +70,8 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
 
     Returns
     -------
-    dict of ndarray, as :func:`evaluate_batch`; identical whether resumed or not
+    Evaluation, as :func:`evaluate_batch` (blocks read back from the checkpoint rebuilt by
+    :meth:`Evaluation.from_arrays`); identical whether resumed or not
     """
     mech = load_mechanism(mech)
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
@@ -92,7 +93,10 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
     finally:
         if bar is not None:
             bar.close()
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    run, mode = batch_settings(mech, settings), mech.assembly(assembly).name
+    blocks = [p if isinstance(p, Evaluation) else Evaluation.from_arrays(mech, mode, run, lengths[s : s + BLOCK], p)
+              for s, p in zip(starts, parts, strict=True)]  # fmt: skip
+    return dataclasses.replace(Evaluation.concat(blocks), mechanism=mech)
 
 
 def _save_blocks(path, key, parts, archive=None):
@@ -132,7 +136,7 @@ def _load_blocks(path, key, n_design, n_pin) -> list:
                                       f"incomplete); {io.FRESH}.") from None  # fmt: skip
         size = min(BLOCK, n_design - n * BLOCK)
         shapes = ((size,), (size, n_pin))
-        complete = set(SUMMARY_FIELDS + _TOTALS) <= set(part)
+        complete = set(PER_DESIGN_FIELDS + _TOTALS) <= set(part)
         if not complete or any(v.shape not in shapes or v.dtype.kind not in "biuf" for v in part.values()):
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed blocks; {io.FRESH}.")
         parts.append(part)
@@ -148,7 +152,8 @@ def _fingerprint(mech, lengths, assembly, settings) -> dict:
     """The content key of a set of designs to evaluate: designs, mechanism content, mode, settings, version."""
     record = dataclasses.asdict(settings) if settings is not None else None
     return io.content_key(mech, assembly=mech.assembly(assembly).name, settings=record,
-                          designs=[list(lengths.shape), hashlib.sha256(lengths.tobytes()).hexdigest()], block=BLOCK)
+                          designs=[list(lengths.shape), hashlib.sha256(lengths.tobytes()).hexdigest()], block=BLOCK,
+                          fields=list(PER_DESIGN_FIELDS))
 
 
 def require_assembles(mech, designs: dict, *, assembly=None, settings=None, executor=None) -> dict:
