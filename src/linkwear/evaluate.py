@@ -430,10 +430,7 @@ def evaluate(
     method = method_as_run(mech, settings.method, lengths.shape[0], settings.angles)
     check_memory(mech, mode, lengths.shape[0], settings.angles, method, traces,
                  "evaluate fewer designs or angles at once" + (", or pass traces=False" if traces else ""))  # fmt: skip
-    if method == "fast":
-        results = _fast(mech, lengths, mode, settings, traces)
-    else:
-        results = _dense(mech, lengths, mode, settings, traces)
+    results = (_fast if method == "fast" else _dense)(mech, lengths, mode, settings, traces)
     if strict and not results["assembles"].all():
         bad = int(np.argmin(results["assembles"]))
         report = _failure(mech, lengths[bad], mode, theta, settings.omega)
