@@ -29,10 +29,7 @@ KNOWN_CYCLES = {
 }
 """Import cycles that are being removed elsewhere: each is an expected failure until it is gone."""
 
-KNOWN_UPWARD = {
-    ("linkwear.studies.paper", "linkwear.report.records"): "item 1: evaluation_record moves below the studies with "
-    "the registry of quantities (report/records.py is the registry work's)",
-}  # fmt: skip
+KNOWN_UPWARD: dict = {}
 """Imports from the studies into the report layer that are being removed elsewhere (expected failures)."""
 
 KNOWN_SAVEFIG: dict = {}

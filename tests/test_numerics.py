@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from linkwear import Settings, builtin_names, evaluate, fast, kinematics, load_mechanism
-from linkwear.report.records import evaluation_record
+from linkwear.records import evaluation_record
 
 THRESHOLDS = [10.0**k for k in range(2, 13)]  # 1e2 .. 1e12
 C_LOCKUP = 38.107807464819686  # [mm] Jansen paper mode: cond 3.1e8 on the grid, J5 fails between grid angles

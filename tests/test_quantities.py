@@ -10,7 +10,7 @@ from linkwear import Settings, evaluate, quantities
 from linkwear.evaluate import Evaluation
 from linkwear.execution import SUMMARY_FIELDS, Executor, evaluate_batch
 from linkwear.quantities import QUANTITIES, MissingQuantityError, QuantityError, UnknownQuantityError
-from linkwear.report.records import DESCRIPTIVE_KEYS, evaluation_record
+from linkwear.records import DESCRIPTIVE_KEYS, evaluation_record
 from linkwear.studies import paper_claims, paper_findings
 
 SMALL = Settings(angles=40, method="dense")

@@ -14,7 +14,7 @@ from .commands.common import add_design_options, add_settings_options, design_le
 from .errors import AssemblyError, InvalidInputError, LinkwearError
 from .evaluate import METHODS, check_memory, evaluate
 from .mechanism import builtin_names, load_mechanism
-from .report.records import evaluation_record
+from .records import evaluation_record
 from .report.tables import evaluation_text, text_table
 
 EXIT_OK, EXIT_NOT_ASSEMBLED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130

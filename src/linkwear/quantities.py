@@ -12,7 +12,7 @@ the names they were published with; :attr:`Quantity.contracts` holds them:
 - ``front_csv``: the column of ``front.csv`` (and of ``random.csv``);
 - ``fast``: the key of :func:`linkwear.fast.run`'s summary dict (an internal name, mapped here once).
 
-The JSON records (:mod:`linkwear.report.records`), the text tables (:mod:`linkwear.report.tables`) and the paper
+The JSON records (:mod:`linkwear.records`), the text tables (:mod:`linkwear.report.tables`) and the paper
 claims' look-ups (:mod:`linkwear.studies.paper_findings`) read the table; a look-up of a name that is not in it
 raises :class:`UnknownQuantityError` (a ``KeyError``) naming the close matches, and a record that lacks a
 quantity raises :class:`MissingQuantityError`: never ``None``.

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import assembly_failure_text
 from ..evaluate import Settings, evaluate
 from ..mechanism import load_mechanism
-from ..report.records import evaluation_record
+from ..records import evaluation_record
 from ..units import m_to_mm, rev_s_to_rad_s
 from . import io, stages
 from . import optimize as opt

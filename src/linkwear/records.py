@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from .. import quantities
-from ..evaluate import Evaluation
+from . import quantities
+from .evaluate import Evaluation
 
 
 def evaluation_record(ev: Evaluation, design: int = 0) -> dict:
