@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ... import execution
+from ... import quantities as Q
 from ...space import DesignSpace
 from ...units import m_to_mm
 from .criteria import METRICS, Criteria, baseline_dominated, dominates
@@ -168,21 +169,15 @@ def _seed_of(front, i, seeds):
     return int(seeds[k]) if k >= 0 else None
 
 
+RECORDED = ("flatness", "ripple", "step", "clearance", "duty", "wear_total", "wear_peak", "wear_total_mean",
+            "wear_total_exact", "crank_torque_peak", "margin")  # fmt: skip
+"""The quantities of a design's record in ``summary.json`` and of its ``front.csv`` row, in order (names and
+units from :mod:`linkwear.quantities`)."""
+
+
 def metric_record(m: dict) -> dict:
-    """One design's metrics with the unit in every key (mm for step and clearance)."""
-    return {
-        "flatness": float(m["flatness"]),
-        "ripple": float(m["ripple"]),
-        "step_mm": float(m_to_mm(m["step"])),
-        "clearance_mm": float(m_to_mm(m["clearance"])),
-        "duty": float(m["duty"]),
-        "wear_total_m3": float(m["wear_total"]),
-        "wear_peak_m3": float(m["wear_peak"]),
-        "wear_total_mean_m3": float(m["wear_total_mean"]),
-        "wear_total_exact_m3": float(m["wear_total_exact"]),
-        "crank_torque_peak_Nm": float(m["crank_torque_peak"]),
-        "assembly_margin": float(m["margin"]),
-    }
+    """One design's metrics with the unit in every key (mm for step and clearance), named as in ``summary.json``."""
+    return {Q.quantity(n).contracts["summary_json"]: float(Q.quantity(n).to_record(m[n])) for n in RECORDED}
 
 
 def family_rows(space, front: Front, baseline: dict, seeds: list) -> list:
@@ -237,19 +232,8 @@ def weight_independent(front: Front, baseline: dict) -> bool:
 
 
 # --------------------------------------------------------------------------------------------------- CSV rows
-_METRIC_COLUMNS = (
-    ("flatness", "flatness", 1.0),
-    ("ripple", "ripple", 1.0),
-    ("step_mm", "step", 1e3),
-    ("clearance_mm", "clearance", 1e3),
-    ("duty", "duty", 1.0),
-    ("wear_total_m3", "wear_total", 1.0),
-    ("wear_peak_m3", "wear_peak", 1.0),
-    ("wear_total_mean_m3", "wear_total_mean", 1.0),
-    ("wear_total_exact_m3", "wear_total_exact", 1.0),
-    ("crank_torque_peak_Nm", "crank_torque_peak", 1.0),
-    ("assembly_margin", "margin", 1.0),
-)
+_METRIC_COLUMNS = tuple((Q.csv_column(n)[0], n, Q.csv_column(n)[1]) for n in RECORDED)
+"""The front.csv columns of the metrics: (column, quantity, scale), from :func:`linkwear.quantities.csv_column`."""
 
 
 def design_table(result: OptimizationResult, front: Front) -> tuple:
