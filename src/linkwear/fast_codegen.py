@@ -15,18 +15,24 @@ The source depends only on the plan's integer tables, not on the design, the ass
 (branch signs, crank direction and the settings are arguments), so the Jansen leg's two modes share one
 kernel. It is written to a content-addressed file in the private cache folder (:func:`linkwear.fast.cache_folder`)
 and imported from there, so numba caches its compiled form on disk (in the same folder): the first use of a new
-mechanism structure compiles it, and later runs load it. A plan the generator does not cover (a block left with
-a remaining system larger than 2 x 2), or larger than :data:`linkwear.fast.MAX_GENERATED_BODIES`, gets None, and
-the caller runs the generic kernel (and the dense path for traces).
+mechanism structure compiles it, and later runs load it. Every plan is covered (a block whose remaining system
+after the static elimination is larger than 2 x 2 gets the generic kernel's partial pivoting, with the row swaps
+as selects); a plan larger than :data:`linkwear.fast.MAX_GENERATED_BODIES` gets no kernel, and the caller runs
+the generic kernel (and the dense path for traces).
 
-Compile time is numba's typing and lowering of every statement, so the source is kept cheap to compile: no
-branches inside the lane loops (``sel(c, a, b)``, a tiny function that LLVM inlines, instead of ``a if c else
-b``: every branch would split the loop body into blocks, and every name assigned in two blocks costs numba's SSA
-pass a walk over the whole function), every name assigned once, and the arctangent as a call.
+numba types and lowers a function statement by statement, about a millisecond per operation, which made the
+first compile of a kernel take 15-20 s of CPU for Jansen's leg. The big lane-loop bodies (pass 1, pass 2 and
+the wear update of an angle pair) are therefore not compiled as Python: each is the text of its statements,
+lowered to LLVM IR by :mod:`linkwear.fast_ir` as an intrinsic that numba types once and whose IR goes into the
+loop (with numba's own implementation of every operation, so the bits are those of the Python statements:
+``source(ints, lowered=False)`` writes them as Python, for the tests). What numba still compiles is the
+kernel's frame, and LLVM's optimisation and code generation of the module. The bodies are kept cheap anyway:
+no branches (``sel(c, a, b)`` instead of ``a if c else b``), every name assigned once.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
 import math
@@ -36,7 +42,7 @@ import tempfile
 import threading
 from pathlib import Path
 
-from . import fast, fast_batch
+from . import fast, fast_batch, fast_ir
 from .fast_batch import FSUM, LANES, scratch_rows
 
 _TAN_PI_8 = math.tan(math.pi / 8)
@@ -292,8 +298,12 @@ def _solve(code, ints, vals, rhs):
             good = code.let(f"{good} & (abs({_s(det)}) > tiny * {big})")
             z[j0] = code.let(f"({_s(code.sub(code.mul(x[i0], d), code.mul(b, x[i1])))}) / {_s(det)}")
             z[j1] = code.let(f"({_s(code.sub(code.mul(a, x[i1]), code.mul(c, x[i0])))}) / {_s(det)}")
-        elif len(rest) > 2:
-            return None
+        elif len(rest) > 2:  # fast_batch._dense_rest
+            R = [[M.get((r, c), 0.0) for _, c in rest] for r, _ in rest]
+            y, ok = _gauss(code, R, [x[r] for r, _ in rest])
+            good = code.let(f"{good} & {ok}")
+            for (_, j0), value in zip(rest, y, strict=True):
+                z[j0] = value
         for s in range(int(i["pv_ptr"][blk + 1]) - 1, int(i["pv_ptr"][blk]) - 1, -1):
             f, c = (int(v) for v in i["pv"][s])
             value = x[f]
@@ -304,6 +314,59 @@ def _solve(code, ints, vals, rhs):
             lam[int(i["blk_cols"][r0 + j])] = z[j]
     code.put(f"good = {good}")  # every remaining pivot is above the threshold
     return lam
+
+
+def _sel(code, test, a, b):
+    """``sel(test, a, b)``, or the one value if both are the same."""
+    return a if _s(a) == _s(b) else code.let(f"sel({test}, {_s(a)}, {_s(b)})")
+
+
+def _gauss(code, R, y):
+    """fast_batch.gauss unrolled for one remainder R z = y: partial pivoting with the row swaps as selects.
+
+    Returns the solution and the name of the flag 'every pivot above tiny' (gauss's result)."""
+    n, ok = len(y), "True"
+    for c in range(n):
+        best, tests = R[c][c], {}
+        for r in range(c + 1, n):  # the pivot is the last row whose entry beats the pivot so far
+            tests[r] = code.let(f"abs({_s(R[r][c])}) > abs({_s(best)})")
+            best = _sel(code, tests[r], R[r][c], best)
+        ok = code.let(f"{ok} & (not abs({_s(best)}) <= tiny)")
+        chosen, later = {}, None
+        for r in range(n - 1, c, -1):
+            chosen[r] = tests[r] if later is None else code.let(f"{tests[r]} & (not {later})")
+            later = tests[r] if later is None else code.let(f"{later} | {tests[r]}")
+        top = [R[c][j] for j in range(n)] + [y[c]]
+        for r in range(c + 1, n):  # swap rows c and the pivot's
+            row = R[r] + [y[r]]
+            for j in range(c, n + 1):
+                top[j] = _sel(code, chosen[r], row[j], top[j])
+                value = _sel(code, chosen[r], R[c][j] if j < n else y[c], row[j])
+                if j < n:
+                    R[r][j] = value
+                else:
+                    y[r] = value
+        R[c], y[c] = top[:n], top[n]
+        R[c][c] = best
+        for r in range(c + 1, n):
+            f = code.div(R[r][c], R[c][c])
+            if _const(f) and f == 0.0:
+                continue
+            live = None if _const(f) else code.let(f"{f} != 0.0")
+            for j in range(c + 1, n + 1):
+                old = R[r][j] if j < n else y[r]
+                new = code.sub(old, code.mul(f, R[c][j] if j < n else y[c]))
+                new = new if live is None else _sel(code, live, new, old)
+                if j < n:
+                    R[r][j] = new
+                else:
+                    y[r] = new
+    for c in range(n - 1, -1, -1):
+        acc = y[c]
+        for j in range(c + 1, n):
+            acc = code.sub(acc, code.mul(R[c][j], y[j]))
+        y[c] = code.div(acc, R[c][c])
+    return y, ok
 
 
 def _acc(code, row: int, expr: str):
@@ -358,8 +421,6 @@ def _pass2(code, ints, rows, traces: bool):
             vals.append(code.mul(float(sg), code.sub(P[pt][0], cm[b][0][0])))
     code.put(f"tiny = Wf[{fast_batch.TINY * LANES} + k]")
     lam = _solve(code, ints, vals, rhs)
-    if lam is None:
-        return False
     # forces, torque, energy and the Newton-Euler residual (fast_batch._after_solve)
     res = [0.0] * (3 * n_body)
     for e, (r, c, *_rest) in enumerate(ints["nz"]):
@@ -403,7 +464,6 @@ def _pass2(code, ints, rows, traces: bool):
         for p in range(n_pin):
             lines += [f"t_force[c0 + k, t, {p}, {j}] = -{_s(lam[2 * p + j])}" for j in range(2)]
         code.lines += [code.indent + "    " + line for line in lines]
-    return True
 
 
 def _pin_step(code, ints, rows, prev, now, f_prev, f_now):
@@ -472,7 +532,10 @@ import math
 import numpy as np
 from numba import njit
 
+from numba.extending import intrinsic
+
 from linkwear.fast_batch import _init, _setup, _summaries, atan2_call as atan2
+from linkwear.fast_ir import Body
 
 LANES = {lanes}
 
@@ -482,10 +545,30 @@ def _slot(t):
     return 0 if t == 0 else 1 + t % 2
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def sel(c, a, b):
-    return a if c else b
 '''
+
+_BODY = '''
+
+{name}_body = Body({text!r})
+
+
+@intrinsic
+def {name}(typingctx, {params}):
+    return {name}_body.typed({params})
+'''
+
+
+def _lowered(name: str, code: _Code, lowered: bool) -> tuple[str, str]:
+    """A loop body as an intrinsic (:class:`linkwear.fast_ir.Body`): its definition, and the call that replaces it.
+
+    numba types the call once and the body's IR is written into the loop, instead of typing and lowering every
+    statement (about a millisecond each). Without ``lowered`` the body stays in the loop as Python statements
+    (the reference the tests compare the intrinsics with, bit for bit)."""
+    if not lowered:
+        return "", "\n".join(code.lines)
+    text = "\n".join(line[len(code.indent):] for line in code.lines)
+    params = ", ".join(fast_ir.free_names(ast.parse(text).body))
+    return _BODY.format(name=name, text=text, params=params), f"{code.indent}{name}({params})"
 
 _FUNCTION = '''
 
@@ -544,8 +627,8 @@ TRACE_ARGS = "t_pos, t_vel, t_marg, t_stance, t_force, t_torque, t_energy, t_ill
 """The trace arrays that ``kernel_traces`` takes after fast_batch.kernel's arguments (see linkwear.fast.run)."""
 
 
-def source(ints: dict) -> str | None:
-    """The kernel module's source for a plan's integer tables, or None when the plan is not covered.
+def source(ints: dict, lowered: bool = True) -> str:
+    """The kernel module's source for a plan's integer tables (every plan is covered).
 
     The module holds ``kernel`` (summaries; fast_batch.kernel's arguments) and ``kernel_traces`` (the same, with
     the :data:`TRACE_ARGS` arrays before start and stop). The trace variant runs pass 2 for every chunk, so that
@@ -570,24 +653,28 @@ def source(ints: dict) -> str | None:
         copy.put(f"Wf[{r * LANES} + k] = 0.0")
     pair, outputs = _Code(" " * 20, "a"), _Code(" " * 12, "o")
     _pair(pair, ints, rows)
+    bodies, pair_call = _lowered("_pair", pair, lowered)
     _outputs(outputs, ints, rows)
     shared = dict(
         signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass", n_rows=n_rows, n_s=n_s,
-        n_pt=n_ground + 1 + n_step, n_pin=n_pin, copy="\n".join(copy.lines), pair="\n".join(pair.lines),
+        n_pt=n_ground + 1 + n_step, n_pin=n_pin, copy="\n".join(copy.lines), pair=pair_call,
         outputs="\n".join(outputs.lines), n_ring=n_body + n_pin,
     )  # fmt: skip
-    text = _HEADER.format(lanes=LANES)
+    text = _HEADER.format(lanes=LANES) + "\n\n# kernels\n"
     for name, traces in (("kernel", False), ("kernel_traces", True)):
         one, two = _Code(" " * 16, "p"), _Code(" " * 20, "q")
         _pass1(one, ints, rows, traces)
-        if not _pass2(two, ints, rows, traces):
-            return None
+        _pass2(two, ints, rows, traces)
+        tag = "_t" if traces else ""
+        body1, call1 = _lowered("_pass1" + tag, one, lowered)
+        body2, call2 = _lowered("_pass2" + tag, two, lowered)
+        bodies += body1 + body2
         text += _FUNCTION.format(
-            name=name, trace_args=TRACE_ARGS + ", " if traces else "", pass1="\n".join(one.lines),
-            pass2="\n".join(two.lines), setup="_setup" if traces else "if not _setup",
+            name=name, trace_args=TRACE_ARGS + ", " if traces else "", pass1=call1, pass2=call2,
+            setup="_setup" if traces else "if not _setup",
             skip="" if traces else ":\n            continue", **shared,
         )  # fmt: skip
-    return text
+    return text.replace("\n\n# kernels\n", bodies + "\n\n# kernels\n", 1)
 
 
 # ------------------------------------------------------------------------------------------------ loading
@@ -655,7 +742,7 @@ def _import(text: str):
     sys.modules[name] = module
     with fast.numba_cache_in(folder):
         spec.loader.exec_module(module)
-    module.__linkwear_lines__ = text.count("\n")
+    module.__linkwear_lines__ = text.count("\n") + text.count("\\n")  # with the statements of the bodies
     _MODULES[digest] = module
     return module
 
@@ -678,20 +765,26 @@ def _stamp() -> str:
     if not _STAMP:
         import numba
 
-        parts = [Path(fast_batch.__file__).read_bytes(), Path(__file__).read_bytes(), numba.__version__.encode()]
+        parts = [Path(m.__file__).read_bytes() for m in (fast_batch, sys.modules[__name__], fast_ir)]
+        parts.append(numba.__version__.encode())
         _STAMP.append(hashlib.sha256(b"\0".join(parts)).hexdigest())
     return _STAMP[0]
 
 
-SECONDS_PER_LINE = 0.018
-"""Compile time per line of a generated kernel [s], measured on a 2-core AVX2 machine (for the notice only)."""
+SECONDS_PER_LINE = 0.004
+"""Compile time per statement of a generated kernel [s], besides :data:`BASE_SECONDS` (for the notice only):
+measured in CPU time on a 2-core AMD EPYC (AVX2), Klann's leg 1036 statements 5.9 s, Jansen's 1441 8.0 s,
+Strider's 1912 8.7 s (20, 15 and 12 s of CPU before the loop bodies were lowered directly to LLVM IR)."""
+
+BASE_SECONDS = 2.0
+"""Compile time of a generated kernel's frame [s] (for the notice only; see :data:`SECONDS_PER_LINE`)."""
 
 
 def compile_seconds(plan) -> float:
     """Expected time to compile one of the plan's generated kernels [s] (a rough figure, for the notice)."""
     found = module(plan)
     lines = 0 if found is None else found.__linkwear_lines__ / 2  # the module holds two kernels
-    return max(1.0, SECONDS_PER_LINE * lines)
+    return BASE_SECONDS + SECONDS_PER_LINE * lines
 
 
 def cache_dir() -> Path:
