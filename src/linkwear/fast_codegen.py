@@ -531,7 +531,6 @@ import math
 
 import numpy as np
 from numba import njit
-
 from numba.extending import intrinsic
 
 from linkwear.fast_batch import _init, _setup, _summaries, atan2_call as atan2
@@ -545,6 +544,9 @@ def _slot(t):
     return 0 if t == 0 else 1 + t % 2
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def sel(c, a, b):  # the loop bodies' select, where they are compiled as Python (fast_codegen.source's lowered)
+    return a if c else b
 '''
 
 _BODY = '''
