@@ -655,12 +655,14 @@ def source(ints: dict, lowered: bool = True) -> str:
         copy.put(f"Wf[{r * LANES} + k] = 0.0")
     pair, outputs = _Code(" " * 20, "a"), _Code(" " * 12, "o")
     _pair(pair, ints, rows)
-    bodies, pair_call = _lowered("_pair", pair, lowered)
     _outputs(outputs, ints, rows)
+    bodies, calls = "", {}
+    for key, code in (("copy", copy), ("pair", pair), ("outputs", outputs)):
+        body, calls[key] = _lowered("_" + key, code, lowered)
+        bodies += body
     shared = dict(
         signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass", n_rows=n_rows, n_s=n_s,
-        n_pt=n_ground + 1 + n_step, n_pin=n_pin, copy="\n".join(copy.lines), pair=pair_call,
-        outputs="\n".join(outputs.lines), n_ring=n_body + n_pin,
+        n_pt=n_ground + 1 + n_step, n_pin=n_pin, n_ring=n_body + n_pin, **calls,
     )  # fmt: skip
     text = _HEADER.format(lanes=LANES) + "\n\n# kernels\n"
     for name, traces in (("kernel", False), ("kernel_traces", True)):

@@ -1,12 +1,13 @@
 """The generated kernels' loop bodies lowered to LLVM IR directly, as numba intrinsics.
 
 numba types and lowers a function statement by statement, about a millisecond per operation, which made the
-first compile of a generated kernel (:mod:`linkwear.fast_codegen`) take 20-30 s. The bodies of its lane loops
-are straight-line code in a small subset of Python (float arithmetic, comparisons, ``&`` and ``not`` on
-booleans, ``math.sqrt``, ``abs``, ``min``, ``max``, ``np.floor``, ``sel``, ``atan2``, loads and stores of array
-elements, and ``if`` on a boolean), so :class:`Body` lowers such a body itself: the generated module calls it
-as an intrinsic, ``_p2(Wf, Ot, ..., k)``, with the body's free names as arguments, and numba types one call.
-Its IR is written into the caller's loop, so the loop vectoriser still sees one loop.
+first compile of a generated kernel (:mod:`linkwear.fast_codegen`) take 15-20 s of CPU. The bodies of its lane
+loops are straight-line code in a small subset of Python (float arithmetic, comparisons, ``&``, ``|`` and
+``not`` on booleans, ``math.sqrt``, ``abs``, ``min``, ``max``, ``np.floor``, ``math.floor``, ``sel``,
+``atan2``, ``a if c else b`` of values, ``np.nan``, loads and stores of array elements, and ``if`` on a
+boolean), so :class:`Body` lowers such a body itself: the generated module calls it as an intrinsic,
+``_pass2(Wf, k, ...)``, with the body's free names as arguments, and numba types one call. Its IR is written
+into the caller's loop, so the loop vectoriser still sees one loop.
 
 Every operation is lowered by numba's own implementation of it (``context.get_function`` for the signature
 numba's typing gives it; ``do_minmax`` for ``min``/``max``), and :func:`atan2` repeats
@@ -140,6 +141,13 @@ class _Lowering:
             return aryty.dtype, load_item(self.context, self.builder, aryty, ptr)
         if isinstance(node, ast.Call):
             return self.call(node)
+        if isinstance(node, ast.IfExp):  # both sides are side-effect free: a select gives the same value
+            a, b = self.expr(node.body), self.expr(node.orelse)
+            ty = self.context.typing_context.unify_types(a[0], b[0])
+            test = self.cast(self.expr(node.test), types.boolean)
+            return ty, self.builder.select(test, self.cast(a, ty), self.cast(b, ty))
+        if isinstance(node, ast.Attribute) and node.attr == "nan" and node.value.id == "np":
+            return self.constant(math.nan)
         raise NotImplementedError(f"expression not lowered: {ast.unparse(node)}")
 
     def call(self, node):
