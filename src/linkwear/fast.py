@@ -456,11 +456,11 @@ the generic table-driven kernel of :mod:`linkwear.fast_batch` for summaries (sam
 dense path for traces."""
 
 
-MAX_GENERATED_BODIES = 10
-"""Largest mechanism (in bodies) that gets a generated kernel. Its compile time grows with the mechanism
-(about 3.5 s of CPU per body on a 2-core AVX2 machine: Klann, 5 bodies, about 20 s; Strider, the largest built-in
-with 9, about 30 s); above this size the generic kernel runs it, compiled once for every mechanism, and traces
-come from the dense path."""
+MAX_GENERATED_BODIES = 20
+"""Largest mechanism (in bodies) that gets a generated kernel. Its first compile grows slowly with the mechanism
+(CPU time on a 2-core AMD EPYC, AVX2, once the shared helpers are compiled: Klann, 5 bodies, Jansen, 7, and
+Strider, the largest built-in with 9, about 6-7 s each; a 19-body chain about 11 s); above this size the generic
+kernel runs it, compiled once for every mechanism, and traces come from the dense path."""
 
 MAX_GENERIC_BODIES = 80
 """Largest mechanism (in bodies) for the generic kernel, whose scratch matrix holds (3 x bodies)^2 numbers per

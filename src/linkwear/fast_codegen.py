@@ -775,12 +775,14 @@ def _stamp() -> str:
     return _STAMP[0]
 
 
-SECONDS_PER_LINE = 0.004
-"""Compile time per statement of a generated kernel [s], besides :data:`BASE_SECONDS` (for the notice only):
-measured in CPU time on a 2-core AMD EPYC (AVX2), Klann's leg 1036 statements 5.9 s, Jansen's 1441 8.0 s,
-Strider's 1912 8.7 s (20, 15 and 12 s of CPU before the loop bodies were lowered directly to LLVM IR)."""
+SECONDS_PER_LINE = 0.0015
+"""Compile time per statement of a generated kernel [s], besides :data:`BASE_SECONDS` (for the notice only).
+Measured in CPU time on a 2-core AMD EPYC (AVX2) under load, once the shared helpers are compiled (first batch of
+64 designs, about 0.7 s of it not compiling): four-bar, 605 statements, 5.8 s; Klann 996, 6.5 s; Jansen 1382,
+6.8 s; Strider 1831, 6.5 s (7.2, 12.2, 15.5 and 17.6 s before the loop bodies were lowered directly to LLVM IR).
+Most of it is LLVM optimising and compiling the module, which includes the shared helpers it calls."""
 
-BASE_SECONDS = 2.0
+BASE_SECONDS = 4.0
 """Compile time of a generated kernel's frame [s] (for the notice only; see :data:`SECONDS_PER_LINE`)."""
 
 
