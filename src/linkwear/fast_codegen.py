@@ -32,7 +32,6 @@ no branches (``sel(c, a, b)`` instead of ``a if c else b``), every name assigned
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import importlib.util
 import math
@@ -551,7 +550,7 @@ def sel(c, a, b):  # the loop bodies' select, where they are compiled as Python 
 
 _BODY = '''
 
-{name}_body = Body({text!r})
+{name}_body = Body({text!r}, {names!r})
 
 
 @intrinsic
@@ -569,8 +568,9 @@ def _lowered(name: str, code: _Code, lowered: bool) -> tuple[str, str]:
     if not lowered:
         return "", "\n".join(code.lines)
     text = "\n".join(line[len(code.indent):] for line in code.lines)
-    params = ", ".join(fast_ir.free_names(ast.parse(text).body))
-    return _BODY.format(name=name, text=text, params=params), f"{code.indent}{name}({params})"
+    names = tuple(fast_ir.parameters(text))
+    params = ", ".join(names)
+    return _BODY.format(name=name, text=text, names=names, params=params), f"{code.indent}{name}({params})"
 
 _FUNCTION = '''
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import ast
 import math
 import operator
+import re
 import textwrap
 
 import numpy as np
@@ -40,15 +41,17 @@ _GLOBALS = {"math", "np", "abs", "min", "max", "sel", "atan2"}
 class Body:
     """A loop body (Python statements, as the generator writes them) that numba lowers by :meth:`typed`."""
 
-    def __init__(self, text: str):
-        self.text = text
-        self.tree = self.params = None  # parsed at the first compile (a cached kernel never needs it)
+    def __init__(self, text: str, params: tuple):
+        self.text, self.params = text, tuple(params)
+        self.tree = None  # parsed at the first compile (a cached kernel never needs it)
 
     def typed(self, *argtypes):
         """The intrinsic's typing: no result; the code generator lowers the body's statements."""
         if self.tree is None:
-            self.tree = ast.parse(textwrap.dedent(self.text))
-            self.params = free_names(self.tree.body)
+            tree = ast.parse(textwrap.dedent(self.text))
+            if set(free_names(tree.body)) != set(self.params):
+                raise TypeError(f"loop body reads {free_names(tree.body)}, not its parameters {self.params}")
+            self.tree = tree
         if len(argtypes) != len(self.params):
             raise TypeError(f"loop body takes {len(self.params)} arguments, got {len(argtypes)}")
 
@@ -58,6 +61,18 @@ class Body:
             return context.get_dummy_value()
 
         return types.none(*argtypes), codegen
+
+
+_NAME = re.compile(r"(?<![\w.])[A-Za-z_]\w*")
+_ASSIGNED = re.compile(r"^\s*([A-Za-z_]\w*) = ", re.MULTILINE)
+_KEYWORDS = {"if", "else", "not", "True", "False"}
+
+
+def parameters(text: str) -> list:
+    """:func:`free_names` of a body that assigns every name before reading it, from its text (quickly: the
+    generator calls it for every body in every process, also when the kernel is cached)."""
+    bound = set(_ASSIGNED.findall(text)) | _GLOBALS | _KEYWORDS
+    return list(dict.fromkeys(name for name in _NAME.findall(text) if name not in bound))
 
 
 def free_names(statements) -> list:
