@@ -49,6 +49,11 @@ class Settings:
     gravity : float [m/s^2], in -y
     wear_coefficient : float [m^3/(N m)], dimensional Archard k
     pin_radius : float [m]
+    pin_length : float [m], the bearing's length L_pin in the p·v check (default 8 mm: L/D = 1 with the default
+        4 mm pin radius, a common bushing proportion)
+    transmission_limit : float [rad], the smallest transmission angle a leg may have (default 30°, a common
+        machine-design rule of thumb); a design whose ``transmission_angle_min`` is below it is flagged
+        (``transmission_ok`` False)
     cond_threshold : float [-], cond(Φ_qᵀ) above which an angle is solved by least squares and excluded
         from the cycle-mean forces
     method : str, ``"auto"`` (default): ``"dense"`` for small batches and ``"fast"`` for large ones (see
@@ -66,6 +71,8 @@ class Settings:
     pin_radius: float = 4e-3
     cond_threshold: float = dynamics.COND_THRESHOLD
     method: str = "auto"
+    pin_length: float = 8e-3
+    transmission_limit: float = math.radians(30.0)
 
     def __post_init__(self):
         validate.integer("angles", self.angles, low=8)
@@ -80,6 +87,9 @@ class Settings:
         validate.positive("cond_threshold", self.cond_threshold, unit="-")
         validate.non_negative("gravity", self.gravity, unit="m/s^2")
         validate.option("method", self.method, METHODS)
+        validate.positive("pin_length", self.pin_length, unit="m")
+        validate.real("transmission_limit", self.transmission_limit, low=0.0, high=math.pi / 2, open_low=True,
+                      unit="rad")  # fmt: skip
 
     def record(self) -> dict:
         """The settings as JSON-ready data, with the unit in each key (rev/s for the speed)."""
@@ -93,6 +103,8 @@ class Settings:
             "pin_radius_m": self.pin_radius,
             "cond_threshold": self.cond_threshold,
             "method": self.method,
+            "pin_length_m": self.pin_length,
+            "transmission_limit_rad": self.transmission_limit,
         }
 
 
@@ -140,6 +152,11 @@ class Evaluation(Mapping):
     newton_euler_residual : (n_design,) [-], see :func:`linkwear.dynamics.newton_euler_residual`
     cond_max : (n_design,) [-], largest cond(Φ_qᵀ) (dense method only; NaN on the fast path)
     n_ill : (n_design,) int, angles solved by least squares and left out of the mean forces
+    transmission_angle_min : (n_design,) [rad], the smallest transmission angle of any circle step over the cycle
+        (:func:`linkwear.kinematics.transmission_angle`; see also :attr:`transmission_ok`)
+    transmission_angle_min_steps : (n_design, n_circle_step) [rad], the same per circle step
+    pv_peak, pv_mean : (n_design, n_pin) [Pa m/s], peak and cycle mean (well-conditioned angles, as
+        ``mean_force``) of the bearing's p·v (:func:`linkwear.wear.pressure_velocity`)
     step_margin : (n_design, n_theta, n_step) [-] trace, per-step margin (NaN after an earlier failure)
     pos, vel : (n_design, n_theta, n_point, 2) [m], [m/s] traces, every point of the linkage
     stance : (n_design, n_theta) bool trace
@@ -147,6 +164,8 @@ class Evaluation(Mapping):
     crank_torque, energy_torque : (n_design, n_theta) [N m] traces, drive torque in the driving direction
     cond : (n_design, n_theta) [-] trace, cond(Φ_qᵀ) (NaN on the fast path)
     ill : (n_design, n_theta) bool trace
+    transmission_angle : (n_design, n_theta, n_circle_step) [rad] trace, folded to [0, π/2]
+    pressure_velocity : (n_design, n_theta, n_pin) [Pa m/s] trace, p·v of every pin
     """
 
     mechanism: Mechanism
@@ -174,6 +193,10 @@ class Evaluation(Mapping):
     newton_euler_residual: np.ndarray
     cond_max: np.ndarray
     n_ill: np.ndarray
+    transmission_angle_min: np.ndarray
+    transmission_angle_min_steps: np.ndarray
+    pv_peak: np.ndarray
+    pv_mean: np.ndarray
     step_margin: np.ndarray | None = None
     pos: np.ndarray | None = None
     vel: np.ndarray | None = None
@@ -183,6 +206,8 @@ class Evaluation(Mapping):
     energy_torque: np.ndarray | None = None
     cond: np.ndarray | None = None
     ill: np.ndarray | None = None
+    transmission_angle: np.ndarray | None = None
+    pressure_velocity: np.ndarray | None = None
 
     # ---------------------------------------------------------------------------------------- derived
     @property
@@ -272,6 +297,18 @@ class Evaluation(Mapping):
         (n_design,) [N m] (needs traces)."""
         return np.min(self._trace("crank_torque"), axis=1)
 
+    @property
+    def transmission_ok(self) -> np.ndarray:
+        """Designs whose smallest transmission angle is at least the settings' ``transmission_limit``, shape
+        (n_design,) bool (False where it is NaN: a design that does not assemble)."""
+        return self.transmission_angle_min >= self.settings.transmission_limit
+
+    @property
+    def pv_peak_max(self) -> np.ndarray:
+        """The largest pin's peak p·v, shape (n_design,) [Pa m/s]."""
+        pv = self.pv_peak
+        return np.max(pv, axis=1) if pv.shape[1] else np.full(pv.shape[0], np.nan)
+
     def lengths_mm(self, design: int = 0) -> dict:
         """The named link lengths of one design [mm]."""
         return {n: float(m_to_mm(v)) for n, v in zip(self.mechanism.length_names, self.lengths[design], strict=True)}
@@ -352,10 +389,10 @@ class Evaluation(Mapping):
 
 
 _FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Evaluation))
-_PER_DESIGN = frozenset(quantities.in_scope("design") + quantities.in_scope("pin"))
+_PER_DESIGN = frozenset(quantities.in_scope("design") + quantities.in_scope("pin") + quantities.in_scope("step"))
 _TOTALS = ("wear_total_mean", "wear_total_exact")
 PER_DESIGN_FIELDS = tuple(n for n in _FIELD_NAMES if n in _PER_DESIGN)
-"""The stored per-design and per-pin fields of an Evaluation (its mapping view is these and the wear totals)."""
+"""The stored per-design, per-pin and per-step fields of an Evaluation (its mapping view is these and the wear totals)."""
 
 _FINITE_FIELDS = (
     "duty", "step", "clearance", "flatness", "ripple", "rotation", "mean_force", "peak_force", "wear_mean",
@@ -376,7 +413,8 @@ def _failure(mech, lengths_row, mode, theta, omega, step_margin=None) -> dict | 
     return report
 
 
-TRACES = ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque", "energy_torque", "cond", "ill")
+TRACES = ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque", "energy_torque", "cond", "ill",
+          "transmission_angle", "pressure_velocity")  # fmt: skip
 
 
 def evaluate(
@@ -582,13 +620,15 @@ def _dense(mech, lengths, mode, settings, traces) -> dict:
                                                              kin.step_margin)  # fmt: skip
     ok &= ~between
     sub = kinematics.Kinematics(kin.theta, kin.omega, kin.pos[ok], kin.vel[ok], kin.acc[ok], kin.step_margin[ok])
-    values = _physics_assembled(mech, sub, settings) if ok.any() else None
+    values = _physics_assembled(mech, sub, settings, lengths[ok]) if ok.any() else None
     n_design, n_theta, n_pin = ok.size, theta.size, len(mech.pins)
+    n_step = sum(1 for s in mech.steps if s.kind == "circle")
     shapes = {
         "stance": (n_theta,), "pin_force": (n_theta, n_pin, 2), "crank_torque": (n_theta,),
         "energy_torque": (n_theta,), "cond": (n_theta,), "ill": (n_theta,), "rotation": (n_pin,),
         "net_turns": (n_pin,), "mean_force": (n_pin,), "peak_force": (n_pin,), "wear_mean": (n_pin,),
-        "wear_exact": (n_pin,),
+        "wear_exact": (n_pin,), "transmission_angle_min_steps": (n_step,), "pv_peak": (n_pin,), "pv_mean": (n_pin,),
+        "transmission_angle": (n_theta, n_step), "pressure_velocity": (n_theta, n_pin),
     }  # fmt: skip
     out = {"assembles": ok, "margin": np.where(between, refined, kin.margin)}
     names = [n for n in _DENSE_FIELDS if traces or n not in TRACES]
@@ -609,7 +649,8 @@ _DENSE_FIELDS = (
     "stance", "duty", "step", "clearance", "flatness", "ripple", "pin_force", "crank_torque", "energy_torque",
     "cond", "ill", "rotation", "net_turns", "mean_force", "peak_force", "wear_mean", "wear_exact",
     "power_residual", "newton_euler_residual", "crank_torque_peak", "crank_torque_integral", "energy_check",
-    "cond_max", "n_ill",
+    "cond_max", "n_ill", "transmission_angle_min", "transmission_angle_min_steps", "pv_peak", "pv_mean",
+    "transmission_angle", "pressure_velocity",
 )  # fmt: skip
 
 
@@ -624,12 +665,13 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
         return _dense(mech, lengths, mode, settings, traces)  # the same traces, from the reference
     summary, trace = fast.run(mech, lengths, mode, settings, traces=traces)
     ok = summary["ok"]
-    out = {name: summary[key] for key, name in quantities.contract_names("fast").items()}  # fast's names -> ours
+    out = _fast_pending(mech, ok.size, settings.angles, summary, trace)
+    out |= {name: summary[key] for key, name in quantities.contract_names("fast").items() if key in summary}
     out["cond_max"] = np.full(ok.size, np.nan)
     out["n_ill"] = np.where(ok, summary["n_ill"], 0).astype(np.int64)
     if traces:
         out.update({k: trace[k] for k in ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque",
-                                          "energy_torque", "ill")})  # fmt: skip
+                                          "energy_torque", "ill") + FAST_PENDING_TRACES if k in trace})  # fmt: skip
         out["cond"] = np.full(trace["crank_torque"].shape, np.nan)
     redo = np.flatnonzero(summary["dense"])  # an ill angle, or a pivot test that is not conclusive
     if redo.size:
@@ -643,7 +685,25 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
     return out
 
 
-def _physics_assembled(mech, kin, settings) -> dict:
+FAST_PENDING = ("transmission_angle_min", "transmission_angle_min_steps", "pv_peak", "pv_mean")
+FAST_PENDING_TRACES = ("transmission_angle", "pressure_velocity")
+"""Quantities that :func:`linkwear.fast.run` may not give yet (the generated kernel gains them separately): read by
+their ``fast`` names where its summary (or trace) has them, NaN otherwise (designs redone densely get them)."""
+
+
+def _fast_pending(mech, n_design, n_theta, summary, trace) -> dict:
+    """NaN arrays for the :data:`FAST_PENDING` quantities (and traces) that the fast path's outputs lack."""
+    n_step, n_pin = sum(1 for s in mech.steps if s.kind == "circle"), len(mech.pins)
+    shapes = {"transmission_angle_min": (), "transmission_angle_min_steps": (n_step,), "pv_peak": (n_pin,),
+              "pv_mean": (n_pin,), "transmission_angle": (n_theta, n_step), "pressure_velocity": (n_theta, n_pin)}
+    fast_name = {name: key for key, name in quantities.contract_names("fast").items()}
+    names = [n for n in FAST_PENDING if fast_name.get(n, n) not in summary]
+    if trace is not None:
+        names += [n for n in FAST_PENDING_TRACES if n not in trace]
+    return {n: np.full((n_design,) + shapes[n], np.nan) for n in names}
+
+
+def _physics_assembled(mech, kin, settings, lengths) -> dict:
     s = settings
     foot = mech.point_index(mech.foot_point)
     foot_pos, foot_vel = kin.pos[:, :, foot], kin.vel[:, :, foot]
@@ -656,9 +716,8 @@ def _physics_assembled(mech, kin, settings) -> dict:
     energy = dynamics.energy_torque(motion, props, q_applied, s.omega)
     steps = wear.rotation_steps(_relative_angles(mech, motion))
     force_mag = np.linalg.norm(reactions.pin_force, axis=-1)
-    good = ~reactions.ill[..., None]
-    good = np.where(good.any(axis=1, keepdims=True), good, True)  # all angles ill: fall back to all of them
-    mean_force = np.sum(force_mag * good, axis=1) / np.sum(good, axis=1)
+    good = _good_angles(reactions.ill)
+    mean_force = _cycle_mean(force_mag, good)
     rotation = wear.relative_rotation(steps)
     step = gait.step_length(foot_pos[..., 0], in_stance)
     return {
@@ -688,7 +747,40 @@ def _physics_assembled(mech, kin, settings) -> dict:
         **_torque_summary(reactions.crank_torque, energy),
         "cond_max": np.max(reactions.cond, axis=1),
         "n_ill": reactions.ill.sum(axis=1),
+        **_transmission(mech, lengths, kin.pos),
+        **_pressure_velocity(mech, motion, force_mag, good, s),
     }
+
+
+def _good_angles(ill) -> np.ndarray:
+    """The angles that count in a cycle mean, shape (n_design, n_theta, 1): the well-conditioned ones, or all of
+    them where every angle is ill."""
+    good = ~ill[..., None]
+    return np.where(good.any(axis=1, keepdims=True), good, True)
+
+
+def _cycle_mean(values, good) -> np.ndarray:
+    """The mean over the crank angles ``good`` (:func:`_good_angles`) of ``values``, shape (n_design, n_theta, n)."""
+    return np.sum(values * good, axis=1) / np.sum(good, axis=1)
+
+
+def _transmission(mech, lengths, pos) -> dict:
+    """The transmission angle of every circle step (trace) and its minima per step and per design [rad]; π/2 for
+    a mechanism without circle steps."""
+    mu = kinematics.transmission_angle(mech, lengths, pos)
+    per_step = np.min(mu, axis=1)
+    return {
+        "transmission_angle": mu,
+        "transmission_angle_min_steps": per_step,
+        "transmission_angle_min": np.min(per_step, axis=1, initial=np.pi / 2),
+    }
+
+
+def _pressure_velocity(mech, motion, force_mag, good, settings) -> dict:
+    """The p·v of every pin (trace), its peak and its cycle mean over the angles ``good`` [Pa m/s]."""
+    pv = wear.pressure_velocity(force_mag, _relative_angles(mech, motion, motion.phi_vel), settings.pin_radius,
+                                settings.pin_length)  # fmt: skip
+    return {"pressure_velocity": pv, "pv_peak": pv.max(axis=1), "pv_mean": _cycle_mean(pv, good)}
 
 
 def _torque_summary(torque, energy) -> dict:
@@ -700,9 +792,11 @@ def _torque_summary(torque, energy) -> dict:
     }
 
 
-def _relative_angles(mech, motion) -> np.ndarray:
-    """φ_A - φ_B of every pin's two bodies (the ground's φ is 0), shape (n_design, n_theta, n_pin)."""
-    phi = np.concatenate([motion.phi, np.zeros(motion.phi.shape[:2] + (1,))], axis=-1)
+def _relative_angles(mech, motion, phi=None) -> np.ndarray:
+    """φ_A - φ_B of every pin's two bodies (the ground's φ is 0), shape (n_design, n_theta, n_pin); of ``phi``
+    (shape (n_design, n_theta, n_body), e.g. the rates ``motion.phi_vel``) in place of ``motion.phi`` if given."""
+    phi = motion.phi if phi is None else phi
+    phi = np.concatenate([phi, np.zeros(phi.shape[:2] + (1,))], axis=-1)
     a = np.array([mech.body_index(p.bodies[0]) for p in mech.pins])
     b = np.array([mech.body_index(p.bodies[1]) for p in mech.pins])
     return phi[..., a] - phi[..., b]

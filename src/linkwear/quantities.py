@@ -21,15 +21,16 @@ quantity raises :class:`MissingQuantityError`: never ``None``.
 from __future__ import annotations
 
 import difflib
+import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from .errors import LinkwearError
 from .units import m_to_mm
 
-SCOPES = ("design", "pin", "link", "angle", "angle, pin", "angle, point", "angle, step")
-"""Axes after the design axis: per design (n_design,), per pin (n_design, n_pin), per link length, per crank angle
-(n_design, n_theta, ...)."""
+SCOPES = ("design", "pin", "step", "link", "angle", "angle, pin", "angle, point", "angle, step")
+"""Axes after the design axis: per design (n_design,), per pin (n_design, n_pin), per circle step (n_design,
+n_circle_step), per link length, per crank angle (n_design, n_theta, ...)."""
 CONTRACTS = ("evaluate_json", "summary_json", "front_csv", "fast")
 """The outputs whose names are fixed (see the module docstring)."""
 KINDS = ("float", "int", "bool")
@@ -37,6 +38,8 @@ KINDS = ("float", "int", "bool")
 _CONVERT = {
     ("m", "mm"): m_to_mm,
     ("m^3", "1e-15 m^3"): lambda v: v * 1e15,
+    ("rad", "deg"): lambda v: v * (180.0 / math.pi),
+    ("Pa m/s", "MPa m/s"): lambda v: v * 1e-6,
 }
 """Unit conversions [SI -> record or display unit]; records and tables apply exactly these operations."""
 
@@ -130,6 +133,8 @@ def _c(json=None, summary=None, csv=None, fast=None) -> dict:
 
 _M = "mm"
 _W = "1e-15 m^3"
+_PV = "MPa m/s"
+_DEG = "deg"
 _TABLE = (
     # -------------------------------------------------------------------------------------------- per design
     _q("assembles", "-", "design", "the design assembles at every crank angle (and between them)", kind="bool",
@@ -179,6 +184,19 @@ _TABLE = (
        label="angles solved by least squares", fmt="d", contracts=_c(json="ill_conditioned_angles", fast="n_ill")),
     _q("singular", "-", "design", "assembles, but the statics is singular somewhere or a number is not finite",
        kind="bool", contracts=_c(json="singular")),
+    _q("transmission_angle_min", "rad", "design", "smallest transmission angle of any circle step over the cycle, "
+       "folded to [0, 90 deg]", record_unit=_DEG, label="min transmission angle", fmt=".2f",
+       contracts=_c(json="transmission_angle_min_deg", summary="transmission_angle_min_deg",
+                    csv="transmission_angle_min_deg", fast="transmission_angle_min")),
+    _q("transmission_ok", "-", "design", "the min transmission angle is at least the settings' transmission_limit",
+       kind="bool", label="transmission angle >= limit", contracts=_c(json="transmission_ok")),
+    _q("pv_peak_max", "Pa m/s", "design", "the largest pin's peak bearing p.v", record_unit=_PV,
+       label="peak p.v, largest pin", fmt=".4g", contracts=_c(json="pv_peak_max_MPa_m_s",
+                                                            summary="pv_peak_max_MPa_m_s", csv="pv_peak_max_MPa_m_s")),
+    # ------------------------------------------------------------------------------------------ per circle step
+    _q("transmission_angle_min_steps", "rad", "step", "smallest transmission angle of each circle step over the "
+       "cycle", record_unit=_DEG, label="min transmission angle", fmt=".2f",
+       contracts=_c(json="transmission_angle_min_steps_deg", fast="transmission_angle_min_steps")),
     # ----------------------------------------------------------------------------------------------- per pin
     _q("rotation", "rad", "pin", "relative rotation of the pin's two bodies per cycle", fmt=".3f",
        contracts=_c(json="pins[].rotation_rad", fast="rotation")),
@@ -194,6 +212,10 @@ _TABLE = (
        contracts=_c(json="pins[].wear_mean_m3", fast="wear_mean")),
     _q("wear_exact", "m^3", "pin", "pin wear per cycle, exact form (force and rotation step by step)",
        display_unit=_W, fmt=".3f", contracts=_c(json="pins[].wear_exact_m3", fast="wear_exact")),
+    _q("pv_peak", "Pa m/s", "pin", "peak bearing p.v over the cycle, p = |F| / (2 r_pin L_pin), v = r_pin |dphi/dt|",
+       record_unit=_PV, label="peak p.v", fmt=".4f", contracts=_c(json="pins[].pv_peak_MPa_m_s", fast="pv_peak")),
+    _q("pv_mean", "Pa m/s", "pin", "cycle-mean bearing p.v over the well-conditioned angles", record_unit=_PV,
+       label="mean p.v", fmt=".4f", contracts=_c(json="pins[].pv_mean_MPa_m_s", fast="pv_mean")),
     # ------------------------------------------------------------------------------------------ design inputs
     _q("lengths", "m", "link", "the link lengths of the design", record_unit=_M,
        contracts=_c(json="lengths_mm", summary="lengths_mm", csv="{link}_mm")),
@@ -211,6 +233,8 @@ _TABLE = (
     _q("foot", "m", "angle", "foot-point path, (x, y)"),
     _q("foot_vel", "m/s", "angle", "foot-point velocity, (x, y)"),
     _q("pin_force_mag", "N", "angle, pin", "|pin force|"),
+    _q("transmission_angle", "rad", "angle, step", "transmission angle of each circle step, folded to [0, 90 deg]"),
+    _q("pressure_velocity", "Pa m/s", "angle, pin", "bearing p.v of each pin"),
     # ------------------------------------------------------------------------------ quantities of the studies
     _q("wear_total", "m^3", "design", "total pin wear per cycle in the study's wear form (mean or exact)",
        study=True, contracts=_c(summary="wear_total_m3", csv="wear_total_m3")),

@@ -17,8 +17,9 @@ def evaluation_record(ev: Evaluation, design: int = 0) -> dict:
     """One design's evaluation as a JSON-ready dict (the ``linkwear evaluate --json`` contract).
 
     Keys: ``mechanism``, ``assembly``, ``angles``, ``assembles``, ``lengths_mm``, ``settings``, and, for a
-    design that assembles, ``gait``, ``pins``, the top-level totals and checks, and ``singular`` (with
-    ``singular_reason`` when True: see :attr:`Evaluation.singular`); for one that does not, ``failure`` (first
+    design that assembles, ``gait``, ``pins``, the top-level totals and checks, the per-circle-step quantities
+    (mappings of the step's point to its value), and ``singular`` (with ``singular_reason`` when True: see
+    :attr:`Evaluation.singular`); for one that does not, ``failure`` (first
     failing step, its angle ranges in degrees, and the margin; ``between_grid`` when it fails only between the
     grid angles).
 
@@ -95,6 +96,18 @@ def _pins(ev: Evaluation, design: int) -> list:
     ]
 
 
+def _steps(ev: Evaluation, design: int) -> dict:
+    """The per-circle-step quantities, each a mapping of the step's point name to its value."""
+    points = [s.point for s in ev.mechanism.steps if s.kind == "circle"]
+    out = {}
+    for name in quantities.in_scope("step"):
+        q = quantities.quantity(name)
+        if "evaluate_json" in q.contracts:
+            values = ev[name][design]
+            out[q.contracts["evaluate_json"]] = {p: _record_number(q, values[k]) for k, p in enumerate(points)}
+    return out
+
+
 def _head(ev: Evaluation, design: int) -> dict:
     s = ev.settings
     key = {n: quantities.quantity(n).contracts["evaluate_json"] for n in _HEAD + ("lengths",)}
@@ -118,6 +131,7 @@ def _record(ev: Evaluation, design: int) -> dict:
     record["gait"] = _section(ev, design, "gait.")
     record["pins"] = _pins(ev, design)
     record.update(_section(ev, design, ""))
+    record.update(_steps(ev, design))
     if record["singular"]:
         record["singular_reason"] = (
             f"{int(ev.n_ill[design])} crank angle(s) with cond(Phi_q^T) above {ev.settings.cond_threshold:g}: the "
