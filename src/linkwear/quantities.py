@@ -35,11 +35,13 @@ CONTRACTS = ("evaluate_json", "summary_json", "front_csv", "fast")
 """The outputs whose names are fixed (see the module docstring)."""
 KINDS = ("float", "int", "bool")
 
+_FACTOR = {("rad", "deg"): 180.0 / math.pi, ("Pa m/s", "MPa m/s"): 1e-6}
+"""The conversions that are one multiplication (front.csv multiplies by the same factor)."""
 _CONVERT = {
     ("m", "mm"): m_to_mm,
     ("m^3", "1e-15 m^3"): lambda v: v * 1e15,
-    ("rad", "deg"): lambda v: v * (180.0 / math.pi),
-    ("Pa m/s", "MPa m/s"): lambda v: v * 1e-6,
+    ("rad", "deg"): lambda v: v * _FACTOR[("rad", "deg")],
+    ("Pa m/s", "MPa m/s"): lambda v: v * _FACTOR[("Pa m/s", "MPa m/s")],
 }
 """Unit conversions [SI -> record or display unit]; records and tables apply exactly these operations."""
 
@@ -266,7 +268,7 @@ def csv_column(name: str) -> tuple:
     q = quantity(name)
     if "front_csv" not in q.contracts:
         raise MissingQuantityError(f"The quantity {name!r} is not a column of front.csv.")
-    return q.contracts["front_csv"], FRONT_CSV_SCALE.get(name, 1.0)
+    return q.contracts["front_csv"], FRONT_CSV_SCALE.get(name, _FACTOR.get((q.unit, q.record_unit), 1.0))
 
 
 def quantity(name: str) -> Quantity:

@@ -6,11 +6,12 @@ the record's layout (head, ``gait``, ``pins``, totals and checks) is the ``linkw
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
 from . import quantities
-from .evaluate import Evaluation
+from .evaluate import FAST_PENDING, Evaluation
 
 
 def evaluation_record(ev: Evaluation, design: int = 0) -> dict:
@@ -31,9 +32,27 @@ def evaluation_record(ev: Evaluation, design: int = 0) -> dict:
     if "cond_max" in record and ev.settings.method == "fast" and not np.isfinite(record["cond_max"]):
         reasons["cond_max"] = "not computed on the fast path, whose pivot test found every angle well-conditioned"
     record = _strict(record, "", reasons)
+    if ev.settings.method == "fast":
+        _fast_pending(record, reasons)
     if reasons:
         record["null_reasons"] = reasons
     return record
+
+
+_PENDING_KEYS = tuple(quantities.quantity(n).contracts["evaluate_json"] for n in FAST_PENDING + ("pv_peak_max",))
+
+
+def _fast_pending(record, reasons):
+    """Name the nulls of the quantities the fast path does not compute yet (:data:`evaluate.FAST_PENDING`); the
+    ``transmission_ok`` flag of a null angle is null too."""
+    for path in reasons:
+        key = re.sub(r"\[\d+\]", "[]", path)
+        if any(key == k or key.startswith(k + ".") for k in _PENDING_KEYS):
+            reasons[path] = "not computed on the fast path yet (its generated kernel lacks it); use the dense method"
+    flag = quantities.quantity("transmission_ok").contracts["evaluate_json"]
+    if record.get(quantities.quantity("transmission_angle_min").contracts["evaluate_json"], 0) is None:
+        record[flag] = None
+        reasons[flag] = "follows transmission_angle_min_deg, which is null"
 
 
 def _strict(value, path, reasons):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -48,6 +49,9 @@ def register(subparsers):
     g.add_argument("--wear", choices=WEAR_FORMS, default=None, help="total-wear form of f2 (default mean)")
     g.add_argument("--variables", metavar="NAMES", help="comma-separated links that vary (default: all but --fixed)")
     g.add_argument("--fixed", metavar="NAMES", help="comma-separated links held fixed (default: frame and crank)")
+    g.add_argument("--min-transmission", type=float, metavar="DEG",
+                   help="every design's min transmission angle must be >= DEG, in (0, 90] (default: no such "
+                   "constraint); needs the dense path until the fast kernel computes it")  # fmt: skip
     g.add_argument("--box", type=float, metavar="FRACTION", help="box half-width about the baseline (default 0.30)")
     g.add_argument("--seed", type=int, metavar="S", help="the recorded seed every run's seed comes from (default 0)")
     g.add_argument("--out", metavar="DIR", help="output directory (default optimize-MECHANISM-MODE)")
@@ -84,6 +88,17 @@ def _floors(text):
         ) from None
 
 
+def _min_transmission(deg):
+    """``--min-transmission DEG`` [deg] in radians (None: not given), checked in degrees."""
+    if deg is None:
+        return None
+    if not 0.0 < deg <= 90.0:  # also rejects NaN
+        raise InvalidInputError(
+            f"The '--min-transmission' option of optimize takes an angle in (0, 90] deg; got {deg!r}."
+        )
+    return math.radians(deg)
+
+
 def config_from(args) -> study.StudyConfig:
     """The StudyConfig the options ask for: explicit options win over ``--quick``, which wins over the paper's."""
     angles = args.angles if args.angles is not None else (study.QUICK_ANGLES if args.quick else 361)
@@ -100,6 +115,7 @@ def config_from(args) -> study.StudyConfig:
         "fixed": _names(args.fixed, "--fixed"),
         "box": args.box,
         "seed": args.seed,
+        "min_transmission": _min_transmission(args.min_transmission),
     }
     values = {k: v for k, v in values.items() if v is not None}
     values["settings"] = settings_from(args, angles=angles)

@@ -45,8 +45,9 @@ def evaluation_text(record: dict) -> str:
 
 Q = quantities.quantity
 
-_GAIT_ROWS = ("duty", "step", "clearance", "flatness", "ripple")
-_PIN_COLUMNS = ("rotation", "slip_dominated", "mean_force", "peak_force", "wear_mean", "wear_exact")
+_GAIT_ROWS = ("duty", "step", "clearance", "flatness", "ripple", "transmission_angle_min", "transmission_ok")
+_PIN_COLUMNS = ("rotation", "slip_dominated", "mean_force", "peak_force", "wear_mean", "wear_exact", "pv_peak",
+                "pv_mean")  # fmt: skip
 _PIN_TOTALS = {"wear_mean": "wear_total_mean", "wear_exact": "wear_total_exact"}
 """The per-pin columns whose total row is a per-design quantity."""
 _CHECK_ROWS = ("energy_check", "power_residual", "crank_torque_integral", "newton_euler_residual", "cond_max",
@@ -60,22 +61,33 @@ def _shown(name: str, value, reason: str | None = None) -> str:
     q = Q(name)
     if isinstance(value, str):
         return value
+    if q.kind == "bool" and value is not None:
+        return "yes" if value else "no"
     return _f(None if value is None else q.to_display(value), q.fmt, reason)
 
 
 def _gait_table(record: dict) -> str:
-    rows = [[Q(n).label, _shown(n, quantities.record_value(record, n)), Q(n).display_unit] for n in _GAIT_ROWS]
-    return text_table(["metric", "value", "unit"], rows, align="lrl")
+    shown = [n for n in _GAIT_ROWS if _optional(record, n) is not None or n in _GAIT_ROWS[:5]]  # older records
+    rows = [[Q(n).label, _shown(n, quantities.record_value(record, n)), "" if Q(n).kind == "bool" else
+             Q(n).display_unit] for n in shown]  # fmt: skip
+    table = text_table(["metric", "value", "unit"], rows, align="lrl")
+    steps = record.get(Q("transmission_angle_min_steps").contracts["evaluate_json"])
+    if steps:
+        q = Q("transmission_angle_min_steps")
+        table += f"\n{q.label} per step [{q.display_unit}]: " + "  ".join(
+            f"{p} {_shown(q.name, v)}" for p, v in steps.items())  # fmt: skip
+    return table
 
 
 def _pin_table(record: dict) -> str:
     unit_in_title = Q("wear_mean").display_unit
-    headers = ["pin"] + [Q(n).label if Q(n).display_unit == unit_in_title else Q(n).header() for n in _PIN_COLUMNS]
-    values = {n: quantities.pin_values(record, n) for n in _PIN_COLUMNS}
-    rows = [[p["name"]] + [_shown(n, values[n][k]) for n in _PIN_COLUMNS] for k, p in enumerate(record["pins"])]
+    columns = [n for n in _PIN_COLUMNS if quantities.pin_key(n) in record["pins"][0]] if record["pins"] else []
+    headers = ["pin"] + [Q(n).label if Q(n).display_unit == unit_in_title else Q(n).header() for n in columns]
+    values = {n: quantities.pin_values(record, n) for n in columns}
+    rows = [[p["name"]] + [_shown(n, values[n][k]) for n in columns] for k, p in enumerate(record["pins"])]
     total = [_shown(_PIN_TOTALS[n], quantities.record_value(record, _PIN_TOTALS[n])) if n in _PIN_TOTALS else ""
-             for n in _PIN_COLUMNS]  # fmt: skip
-    return text_table(headers, rows + [["total"] + total], align="lrlrrrr")
+             for n in columns]  # fmt: skip
+    return text_table(headers, rows + [["total"] + total], align="lrl" + "r" * (len(columns) - 2))
 
 
 def _optional(record: dict, name: str):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from ... import validate
@@ -54,6 +55,8 @@ class StudyConfig:
     settings : Settings, the operating point and crank-angle grid of every evaluation
     reference_point : (float, float), hypervolume reference point in the normalised (f1, f2) plane
     algorithm : AlgorithmSpec, the pymoo algorithm and its operators (default: the paper's NSGA-II)
+    min_transmission : float or None [rad], in (0, π/2]: every design must have a transmission angle of at least
+        this (a fifth constraint); None (default): no such constraint, as in the paper
     """
 
     variables: tuple | None = None
@@ -73,6 +76,7 @@ class StudyConfig:
     settings: Settings = field(default_factory=Settings)
     reference_point: tuple = REFERENCE_POINT
     algorithm: AlgorithmSpec = field(default_factory=AlgorithmSpec)
+    min_transmission: float | None = None
 
     def __post_init__(self):
         for name, low in (("pop", 4), ("gens", 1), ("seeds", 1), ("seed", 0), ("samples", 1)):
@@ -93,6 +97,9 @@ class StudyConfig:
         if self.variables is not None and self.fixed is not None:
             validate.fail("fixed", "left out when the variables are given (the rest are fixed)", list(self.fixed))
         object.__setattr__(self, "reference_point", _reference_point(self.reference_point))
+        if self.min_transmission is not None:
+            validate.real("min_transmission", self.min_transmission, low=0.0, high=math.pi / 2, open_low=True,
+                          unit="rad")  # fmt: skip
 
     @classmethod
     def quick(cls, **overrides) -> StudyConfig:

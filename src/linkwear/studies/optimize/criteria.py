@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from pymoo.indicators.hv import HV
 
+from ... import validate
+
 REFERENCE_POINT = (1.1, 1.1)
 """Hypervolume reference point in the baseline-normalised (f1, f2) plane (the baseline is (1, 1))."""
 
@@ -17,6 +19,8 @@ MIN_VIOLATION = 1.0e-6
 """Smallest assembly-constraint violation of a design that does not assemble (when its margin is not negative)."""
 
 CONSTRAINTS = ("step", "clearance", "duty", "assembly")
+TRANSMISSION = "transmission"
+"""The optional fifth constraint: transmission_angle_min >= the study's ``min_transmission``."""
 METRICS = ("flatness", "ripple", "step", "clearance", "duty", "wear_total", "wear_peak")
 """The metrics whose change against the baseline the study reports."""
 
@@ -31,12 +35,25 @@ class Criteria:
     weight : float [-], flatness weight of f1
     floors : (float, float, float) [-], floors of step, clearance and duty relative to the baseline
     wear : "mean" | "exact", the form of total wear in f2
+    min_transmission : float or None [rad], the smallest transmission angle a design may have (None: no such
+        constraint, and :meth:`judge` gives the four constraints of :data:`CONSTRAINTS`)
     """
 
     baseline: dict
     weight: float
     floors: tuple
     wear: str = "mean"
+    min_transmission: float | None = None
+
+    def __post_init__(self):
+        if self.min_transmission is not None and not np.isfinite(self.baseline.get("transmission_angle_min", np.nan)):
+            validate.fail("min_transmission", "left off here: the baseline's transmission_angle_min is NaN (the fast "
+                          "path does not compute it yet)", self.min_transmission, "evaluate with method='dense'")
+
+    @property
+    def constraints(self) -> tuple:
+        """The names of the constraints, in the order of the columns of G."""
+        return CONSTRAINTS + ((TRANSMISSION,) if self.min_transmission is not None else ())
 
     def gait_error(self, metrics: dict, weight: float | None = None) -> np.ndarray:
         """f1 = w flat/flat0 + (1 - w) ripple/ripple0, shape (n_design,) [-] (NaN where undefined)."""
@@ -56,24 +73,30 @@ class Criteria:
         return ok
 
     def judge(self, metrics: dict) -> tuple:
-        """Objectives F, shape (n, 2), and constraints G <= 0, shape (n, 4) (step, clearance, duty, assembly).
+        """Objectives F, shape (n, 2), and constraints G <= 0, shape (n, 4) (step, clearance, duty, assembly), or
+        (n, 5) with ``min_transmission`` - transmission_angle_min [rad] when :attr:`min_transmission` is set.
 
         Notes
         -----
         Never NaN or infinite: a design that does not assemble (or has undefined metrics) gets F =
         :data:`PENALTY` and gait constraints equal to the floors (as if its metrics were 0); its assembly
-        constraint is -margin (positive: the margin is negative), at least :data:`MIN_VIOLATION`.
+        constraint is -margin (positive: the margin is negative), at least :data:`MIN_VIOLATION`; its transmission
+        constraint is ``min_transmission`` (as if its angle were 0), as is that of a design whose angle is NaN.
         """
         ok = self.valid(metrics)
         f = np.stack([self.gait_error(metrics), self.wear_ratio(metrics)], axis=1)
         f = np.where(ok[:, None], f, PENALTY)
-        g = np.empty((ok.size, 4))
+        g = np.empty((ok.size, len(CONSTRAINTS)))
         for n, name in enumerate(CONSTRAINTS[:3]):
             ratio = np.where(ok, metrics[name] / self.baseline[name], 0.0)
             g[:, n] = self.floors[n] - ratio
         margin = np.nan_to_num(np.asarray(metrics["margin"], dtype=float), nan=-1.0, posinf=1.0, neginf=-1.0)
         g[:, 3] = np.where(ok, np.minimum(-margin, 0.0), np.maximum(-margin, MIN_VIOLATION))
-        return f, g
+        if self.min_transmission is None:
+            return f, g
+        angle = np.asarray(metrics["transmission_angle_min"], dtype=float)
+        angle = np.where(ok & np.isfinite(angle), angle, 0.0)
+        return f, np.column_stack([g, self.min_transmission - angle])
 
 
 def dominates(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -39,14 +39,14 @@ def write_outputs(result: OptimizationResult, out_dir) -> dict:
 
 
 def _write_front(result, path):
-    header, rows = design_table(result, result.front)
     big = max_link_change(result.space, result.front)
     wear = 1.0 - result.front.metrics["wear_total"] / result.baseline["wear_total"]
+    header, rows = design_table(result, result.front, (("wear_reduction", wear), ("max_link_change", big)))
     seeds = [_seed_of(result.front, i, result.seeds["runs"]) for i in range(len(result.front))]
     io.write_csv(
         path,
-        ["design", "seed"] + header + ["wear_reduction", "max_link_change"],
-        [[f"D{i + 1}", seeds[i]] + row + [float(wear[i]), float(big[i])] for i, row in enumerate(rows)],
+        ["design", "seed"] + header,
+        [[f"D{i + 1}", seeds[i]] + row for i, row in enumerate(rows)],
     )
 
 

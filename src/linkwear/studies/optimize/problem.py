@@ -11,7 +11,7 @@ from ...evaluate import Settings
 from ...execution import Executor
 from ...space import DesignSpace
 from .configuration import PAPER_SIGMA
-from .criteria import CONSTRAINTS, METRICS, Criteria
+from .criteria import METRICS, Criteria
 from .records import Front, _empty_metrics, _take, design_metrics
 
 _SAMPLING_STREAM = 1
@@ -47,7 +47,7 @@ class LinkageProblem(Problem):
 
     def __init__(self, space: DesignSpace, criteria: Criteria, *, assembly: str, settings: Settings, executor=None):
         xl, xu = space.pymoo_bounds()
-        super().__init__(n_var=space.n_var, n_obj=2, n_ieq_constr=len(CONSTRAINTS), xl=xl, xu=xu)
+        super().__init__(n_var=space.n_var, n_obj=2, n_ieq_constr=len(criteria.constraints), xl=xl, xu=xu)
         self.space, self.criteria, self.assembly, self.settings = space, criteria, assembly, settings
         self.executor = executor
         self.tape = None

@@ -27,7 +27,8 @@ def design_metrics(summary: dict, wear: str) -> dict:
     dict of ndarray, shape (n_design,) unless noted: ``assembles``, ``margin`` [-], ``flatness`` [-],
     ``ripple`` [-], ``step`` [m], ``clearance`` [m], ``duty`` [-], ``wear_total`` [m^3] (in form ``wear``),
     ``wear_peak`` [m^3] (largest pin), ``wear_pins`` (n_design, n_pin) [m^3], ``wear_total_mean``,
-    ``wear_total_exact`` [m^3], ``crank_torque_peak`` [N m]; NaN where a design does not assemble.
+    ``wear_total_exact`` [m^3], ``crank_torque_peak`` [N m], ``transmission_angle_min`` [rad], ``pv_peak_max``
+    [Pa m/s] (largest pin); NaN where a design does not assemble.
     """
     pins = summary["wear_mean"] if wear == "mean" else summary["wear_exact"]
     out = {
@@ -43,8 +44,11 @@ def design_metrics(summary: dict, wear: str) -> dict:
             "wear_total_mean",
             "wear_total_exact",
             "crank_torque_peak",
+            "transmission_angle_min",
         )
     }
+    pv = np.asarray(summary["pv_peak"])
+    out["pv_peak_max"] = np.max(pv, axis=1) if pv.shape[1] else np.full(pv.shape[0], np.nan)
     out["wear_total"] = np.asarray(summary[f"wear_total_{wear}"])
     out["wear_pins"] = np.asarray(pins)
     out["wear_peak"] = np.max(pins, axis=1) if pins.shape[1] else np.full(pins.shape[0], np.nan)
@@ -53,7 +57,8 @@ def design_metrics(summary: dict, wear: str) -> dict:
 
 def _empty_metrics(n_pin: int, wear: str) -> dict:
     summary = {k: np.empty((0,)) for k in execution.SUMMARY_FIELDS + ("wear_total_mean", "wear_total_exact")}
-    summary.update(wear_mean=np.empty((0, n_pin)), wear_exact=np.empty((0, n_pin)))
+    summary.update(wear_mean=np.empty((0, n_pin)), wear_exact=np.empty((0, n_pin)), pv_peak=np.empty((0, n_pin)),
+                   transmission_angle_min=np.empty((0,)))  # fmt: skip
     return design_metrics(summary, wear)
 
 
@@ -173,11 +178,14 @@ RECORDED = ("flatness", "ripple", "step", "clearance", "duty", "wear_total", "we
             "wear_total_exact", "crank_torque_peak", "margin")  # fmt: skip
 """The quantities of a design's record in ``summary.json`` and of its ``front.csv`` row, in order (names and
 units from :mod:`linkwear.quantities`)."""
+APPENDED = ("transmission_angle_min", "pv_peak_max")
+"""Quantities recorded after :data:`RECORDED`: last in a ``summary.json`` metrics record, and the last columns of
+``front.csv`` and ``random.csv`` (after the issued ones), in their record units (deg, MPa m/s)."""
 
 
 def metric_record(m: dict) -> dict:
     """One design's metrics with the unit in every key (mm for step and clearance), named as in ``summary.json``."""
-    return {Q.quantity(n).contracts["summary_json"]: float(Q.quantity(n).to_record(m[n])) for n in RECORDED}
+    return {Q.quantity(n).contracts["summary_json"]: float(Q.quantity(n).to_record(m[n])) for n in RECORDED + APPENDED}
 
 
 def family_rows(space, front: Front, baseline: dict, seeds: list) -> list:
@@ -234,17 +242,22 @@ def weight_independent(front: Front, baseline: dict) -> bool:
 # --------------------------------------------------------------------------------------------------- CSV rows
 _METRIC_COLUMNS = tuple((Q.csv_column(n)[0], n, Q.csv_column(n)[1]) for n in RECORDED)
 """The front.csv columns of the metrics: (column, quantity, scale), from :func:`linkwear.quantities.csv_column`."""
+_APPENDED_COLUMNS = tuple((Q.csv_column(n)[0], n, Q.csv_column(n)[1]) for n in APPENDED)
 
 
-def design_table(result: OptimizationResult, front: Front) -> tuple:
-    """Header and rows of a designs CSV: lengths [mm], f1, f2 (NaN where undefined) and every metric."""
+def design_table(result: OptimizationResult, front: Front, extra: tuple = ()) -> tuple:
+    """Header and rows of a designs CSV: lengths [mm], f1, f2 (NaN where undefined), every metric of
+    :data:`RECORDED`, the ``extra`` columns (pairs of name and values, one per design), then :data:`APPENDED`."""
     names = result.mechanism.length_names
     criteria = result.criteria
     f1, f2 = criteria.gait_error(front.metrics), criteria.wear_ratio(front.metrics)
     header = [f"{n}_mm" for n in names] + ["f1", "f2"] + [c for c, _, _ in _METRIC_COLUMNS]
+    header += [c for c, _ in extra] + [c for c, _, _ in _APPENDED_COLUMNS]
     rows = []
     for i in range(len(front)):
         row = [float(m_to_mm(v)) for v in front.lengths[i]] + [float(f1[i]), float(f2[i])]
         row += [float(front.metrics[key][i] * scale) for _, key, scale in _METRIC_COLUMNS]
+        row += [float(values[i]) for _, values in extra]
+        row += [float(front.metrics[key][i] * scale) for _, key, scale in _APPENDED_COLUMNS]
         rows.append(row)
     return header, rows

@@ -71,7 +71,8 @@ class _Context:
     log: object
 
     def problem(self, floors) -> LinkageProblem:
-        criteria = Criteria(self.baseline, self.config.weight, tuple(floors), self.config.wear)
+        criteria = Criteria(self.baseline, self.config.weight, tuple(floors), self.config.wear,
+                            self.config.min_transmission)  # fmt: skip
         return LinkageProblem(
             self.space, criteria, assembly=self.assembly, settings=self.config.settings, executor=self.executor
         )
@@ -139,7 +140,8 @@ class OptimizationResult:
 
     @property
     def criteria(self) -> Criteria:
-        return Criteria(self.baseline, self.config.weight, self.main.floors, self.config.wear)
+        return Criteria(self.baseline, self.config.weight, self.main.floors, self.config.wear,
+                        self.config.min_transmission)  # fmt: skip
 
     @property
     def front(self) -> Front:

@@ -59,6 +59,7 @@ def settings_record(mech: Mechanism, assembly: str, space: DesignSpace, config: 
         "seed": config.seed,
         "samples": config.samples,
         "sigma": config.sigma,
+        "min_transmission_rad": config.min_transmission,
         **s.record(),
         "reference_point": list(config.reference_point),
         "normalisation": "f1 = w flatness/flatness0 + (1-w) ripple/ripple0, f2 = wear/wear0, with the baseline "
