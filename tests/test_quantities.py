@@ -107,6 +107,16 @@ def test_the_front_csv_columns_and_scales_come_from_the_table():
 
 
 def test_the_fast_summary_names_map_to_the_table():
+    from linkwear.evaluate import FAST_PENDING
+
+    fast = pytest.importorskip("linkwear.fast")
+    names = set(fast.SUMMARY_SCALARS + fast.SUMMARY_PER_PIN + ("ok",))
+    assert names | set(FAST_PENDING) == set(quantities.contract_names("fast"))
+
+
+@pytest.mark.xfail(strict=True, reason="fast kernel does not compute transmission_angle_min(_steps), pv_peak, pv_mean "
+                   "yet (another branch adds them; remove this mark at the merge)")  # fmt: skip
+def test_the_fast_summary_gives_every_fast_name_of_the_table():
     fast = pytest.importorskip("linkwear.fast")
     names = set(fast.SUMMARY_SCALARS + fast.SUMMARY_PER_PIN + ("ok",))
     assert names == set(quantities.contract_names("fast"))

@@ -392,7 +392,8 @@ _FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Evaluation))
 _PER_DESIGN = frozenset(quantities.in_scope("design") + quantities.in_scope("pin") + quantities.in_scope("step"))
 _TOTALS = ("wear_total_mean", "wear_total_exact")
 PER_DESIGN_FIELDS = tuple(n for n in _FIELD_NAMES if n in _PER_DESIGN)
-"""The stored per-design, per-pin and per-step fields of an Evaluation (its mapping view is these and the wear totals)."""
+"""The stored per-design, per-pin and per-step fields of an Evaluation (its mapping view: these and the wear
+totals)."""
 
 _FINITE_FIELDS = (
     "duty", "step", "clearance", "flatness", "ripple", "rotation", "mean_force", "peak_force", "wear_mean",
