@@ -133,9 +133,10 @@ def _load_blocks(path, key, n_design, n_pin) -> list:
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (block {n + 1} of {blocks} is "
                                       f"incomplete); {io.FRESH}.") from None  # fmt: skip
         size = min(BLOCK, n_design - n * BLOCK)
-        shapes = ((size,), (size, n_pin))
         complete = set(PER_DESIGN_FIELDS + _TOTALS) <= set(part)
-        if not complete or any(v.shape not in shapes or v.dtype.kind not in "biuf" for v in part.values()):
+        shapes = ((size,), (size, n_pin))  # or (size, n_circle_step): the per-step fields
+        if not complete or any((v.shape not in shapes and (v.ndim != 2 or v.shape[0] != size))
+                               or v.dtype.kind not in "biuf" for v in part.values()):  # fmt: skip
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed blocks; {io.FRESH}.")
         parts.append(part)
     return parts

@@ -184,8 +184,13 @@ APPENDED = ("transmission_angle_min", "pv_peak_max")
 
 
 def metric_record(m: dict) -> dict:
-    """One design's metrics with the unit in every key (mm for step and clearance), named as in ``summary.json``."""
-    return {Q.quantity(n).contracts["summary_json"]: float(Q.quantity(n).to_record(m[n])) for n in RECORDED + APPENDED}
+    """One design's metrics with the unit in every key (mm for step and clearance), named as in ``summary.json``
+    (strict JSON: an :data:`APPENDED` quantity that is not finite is None)."""
+    out = {Q.quantity(n).contracts["summary_json"]: float(Q.quantity(n).to_record(m[n])) for n in RECORDED}
+    for n in APPENDED:  # null where not computed (the fast path's gap, see linkwear.evaluate.FAST_PENDING)
+        value = float(Q.quantity(n).to_record(m[n]))
+        out[Q.quantity(n).contracts["summary_json"]] = value if np.isfinite(value) else None
+    return out
 
 
 def family_rows(space, front: Front, baseline: dict, seeds: list) -> list:
