@@ -174,3 +174,16 @@ def test_the_constraint_runs_on_the_fast_path():
     config = opt.StudyConfig.quick(**{**TINY, "settings": Settings(angles=30)}, min_transmission=math.radians(10))
     result = opt.run_optimization("jansen", assembly="paper", config=config, progress=False)
     assert np.all(result.front.metrics["transmission_angle_min"] >= math.radians(10))
+
+
+def test_the_papers_tables_show_them(jansen):
+    from linkwear.report.tables import table_comparison, table_per_joint
+
+    record = evaluation_record(evaluate(jansen, assembly="paper", settings=Settings(angles=60, method="dense")))
+    results = {"paper": {"evaluate": {"jansen": record, "paper_design": record}, "representative": {"record": None}}}
+    joints = table_per_joint(results, "paper")
+    assert joints.columns[-2:] == ["peak p.v, Jansen [MPa m/s]", "peak p.v, linkwear's optimum [MPa m/s]"]
+    assert [r[-2] for r in joints.rows[:-1]] == [p["pv_peak_MPa_m_s"] for p in record["pins"]]
+    rows = {r[0]: r for r in table_comparison(results, "paper").rows}
+    assert rows["min transmission angle [deg]"][1] == record["transmission_angle_min_deg"]
+    assert rows["peak p.v, largest pin [MPa m/s]"][2] is None  # no paper value

@@ -237,6 +237,8 @@ _CMP_ROWS = (
     ("duty", "duty factor", _value("duty")),
     ("wear_total", "total wear [1e-15 m^3]", _display("wear_total_mean")),
     ("wear_peak", "peak pin wear [1e-15 m^3]", _peak_pin_wear),
+    ("transmission_angle_min", "min transmission angle [deg]", lambda r: _optional(r, "transmission_angle_min")),
+    ("pv_peak_max", "peak p.v, largest pin [MPa m/s]", lambda r: _optional(r, "pv_peak_max")),
 )
 """The rows of Table tab:cmp: the key of :data:`paper_claims.COMPARISON`, the label, and linkwear's value."""
 
@@ -255,7 +257,7 @@ def table_comparison(results: dict, mode: str):
     for key, label, get in _CMP_ROWS:
         j = get(jansen)
         o, p = (get(rep) if rep else None), (get(pd) if pd else None)
-        pj, po, pc = paper[key]
+        pj, po, pc = paper.get(key, (None, None, None))  # linkwear's own checks have no paper value
         rows.append([label, j, pj, _diff(j, pj), o, _rel(o, j), p, _rel(p, j), po, pc, _diff(_rel(o, j), pc)])
     columns = ["metric", "Jansen", "Jansen (paper)", "difference", "linkwear's optimum", "change",
                "paper's lengths", "change (paper's lengths)", "optimised (paper)", "change (paper)",
@@ -350,6 +352,7 @@ def table_per_joint(results: dict, mode: str):
     recs = {k: _design_record(results, mode, k) for k in ("jansen", "representative", "paper_design")}
     shown = quantities.quantity("wear_mean").to_display
     wear = {k: ([shown(v) for v in quantities.pin_values(r, "wear_mean")] if r else None) for k, r in recs.items()}
+    pv = {k: _pin_pv(r) for k, r in recs.items()}
     names = [p["name"] for p in recs["jansen"]["pins"]]
     rows = []
     for n, name in enumerate(names + ["total"]):
@@ -359,12 +362,22 @@ def table_per_joint(results: dict, mode: str):
         paper = PER_JOINT_TOTAL if name == "total" else PER_JOINT_WEAR.get(name, (None, None, None))
         j, o, p = pick("jansen"), pick("representative"), pick("paper_design")
         rows.append([name, j, paper[0], _diff(j, paper[0]), o, _rel(o, j), paper[1], paper[2], _diff(_rel(o, j),
-                     paper[2]), p, _rel(p, j)])  # fmt: skip
+                     paper[2]), p, _rel(p, j)] + [None if pv[k] is None or n == len(names) else pv[k][n]
+                                                  for k in ("jansen", "representative")])  # fmt: skip
     columns = ["pin", "Jansen", "Jansen (paper)", "difference", "linkwear's optimum", "change", "optimised (paper)",
-               "change (paper)", "change difference", "paper's lengths", "change (paper's lengths)"]  # fmt: skip
+               "change (paper)", "change difference", "paper's lengths", "change (paper's lengths)",
+               "peak p.v, Jansen [MPa m/s]", "peak p.v, linkwear's optimum [MPa m/s]"]  # fmt: skip
     return Table(f"per-joint-{mode}", f"Per-cycle joint wear (1e-15 m^3 per cycle), Jansen vs optimised (mode "
                  f"'{mode}')", columns, rows, ["", ".3f", ".2f", "+.3f", ".3f", "+.1%", ".2f", "+.0%", "+.1%", ".3f",
-                 "+.1%"], label=f"tab:perjoint-{mode}")  # fmt: skip
+                 "+.1%", ".4f", ".4f"], label=f"tab:perjoint-{mode}")  # fmt: skip
+
+
+def _pin_pv(record):
+    """The pins' peak p.v [MPa m/s] of an evaluate record (None without a record, or for a record without them)."""
+    try:
+        return quantities.pin_values(record, "pv_peak") if record else None
+    except quantities.MissingQuantityError:
+        return None
 
 
 def _claim_cell(value, spec):
