@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import kinematics, validate
+from .. import kinematics, quantities, validate
 from ..errors import InvalidInputError
 from ..evaluate import PER_DESIGN_FIELDS, Evaluation, Settings
 from ..execution import Executor, batch_settings, evaluate_batch, progress_bar, spawn_seeds
@@ -74,7 +74,8 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
     mech = load_mechanism(mech)
     lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
     key = _fingerprint(mech, lengths, assembly, settings)
-    parts = _load_blocks(checkpoint, key, lengths.shape[0], len(mech.pins)) if checkpoint else []
+    n_step = sum(1 for s in mech.steps if s.kind == "circle")
+    parts = _load_blocks(checkpoint, key, lengths.shape[0], len(mech.pins), n_step) if checkpoint else []
     starts = range(0, lengths.shape[0], BLOCK)
     bar = progress_bar(lengths.shape[0], label) if label else None
     archive = io.ArrayArchive()  # the blocks saved before are serialised already: a save only adds the new one
@@ -111,7 +112,15 @@ def _save_blocks(path, key, parts, archive=None):
 _TOTALS = ("wear_total_mean", "wear_total_exact")
 
 
-def _load_blocks(path, key, n_design, n_pin) -> list:
+def _scope(name: str) -> str:
+    """The scope of a stored field (a quantity of the table; ``design`` for any other name)."""
+    try:
+        return quantities.quantity(name).scope
+    except quantities.UnknownQuantityError:
+        return "design"
+
+
+def _load_blocks(path, key, n_design, n_pin, n_step=0) -> list:
     """The stored blocks of a checkpoint with this ``key`` (none when there is no file or it has another key).
 
     Each block must hold every summary field, as numbers of shape (size,) or (size, n_pin).
@@ -133,10 +142,10 @@ def _load_blocks(path, key, n_design, n_pin) -> list:
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (block {n + 1} of {blocks} is "
                                       f"incomplete); {io.FRESH}.") from None  # fmt: skip
         size = min(BLOCK, n_design - n * BLOCK)
+        shapes = {"pin": (size, n_pin), "step": (size, n_step)}  # the rest: (size,)
         complete = set(PER_DESIGN_FIELDS + _TOTALS) <= set(part)
-        shapes = ((size,), (size, n_pin))  # or (size, n_circle_step): the per-step fields
-        if not complete or any((v.shape not in shapes and (v.ndim != 2 or v.shape[0] != size))
-                               or v.dtype.kind not in "biuf" for v in part.values()):  # fmt: skip
+        if not complete or any(v.shape != shapes.get(_scope(k), (size,)) or v.dtype.kind not in "biuf"
+                               for k, v in part.items()):  # fmt: skip
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed blocks; {io.FRESH}.")
         parts.append(part)
     return parts
