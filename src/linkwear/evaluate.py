@@ -622,28 +622,29 @@ def _dense(mech, lengths, mode, settings, traces) -> dict:
     ok &= ~between
     sub = kinematics.Kinematics(kin.theta, kin.omega, kin.pos[ok], kin.vel[ok], kin.acc[ok], kin.step_margin[ok])
     values = _physics_assembled(mech, sub, settings, lengths[ok]) if ok.any() else None
-    n_design, n_theta, n_pin = ok.size, theta.size, len(mech.pins)
-    n_step = sum(1 for s in mech.steps if s.kind == "circle")
-    shapes = {
-        "stance": (n_theta,), "pin_force": (n_theta, n_pin, 2), "crank_torque": (n_theta,),
-        "energy_torque": (n_theta,), "cond": (n_theta,), "ill": (n_theta,), "rotation": (n_pin,),
-        "net_turns": (n_pin,), "mean_force": (n_pin,), "peak_force": (n_pin,), "wear_mean": (n_pin,),
-        "wear_exact": (n_pin,), "transmission_angle_min_steps": (n_step,), "pv_peak": (n_pin,), "pv_mean": (n_pin,),
-        "transmission_angle": (n_theta, n_step), "pressure_velocity": (n_theta, n_pin),
-    }  # fmt: skip
     out = {"assembles": ok, "margin": np.where(between, refined, kin.margin)}
     names = [n for n in _DENSE_FIELDS if traces or n not in TRACES]
     for name in names:
-        shape = (n_design,) + shapes.get(name, ())
-        full = np.zeros(shape, dtype=bool) if name in ("stance", "ill") else np.full(shape, np.nan)
-        if name == "n_ill":
-            full = np.zeros(shape, dtype=np.int64)
+        full = _unassembled(mech, name, ok.size, theta.size)
         if values is not None:
             full[ok] = values[name]
         out[name] = full
     if traces:
         out.update(step_margin=kin.step_margin, pos=kin.pos, vel=kin.vel)
     return out
+
+
+def _unassembled(mech, name: str, n_design: int, n_theta: int) -> np.ndarray:
+    """The value of quantity ``name`` for ``n_design`` designs that do not assemble: NaN (False for a flag, 0 for
+    ``n_ill``; ``net_turns`` stays a NaN float), in the shape its scope in :mod:`linkwear.quantities` gives."""
+    q = quantities.quantity(name)
+    n_step = sum(1 for s in mech.steps if s.kind == "circle")
+    axes = {"pin": len(mech.pins), "step": n_step, "angle": n_theta}
+    shape = (n_design,) + tuple(axes[a] for a in q.scope.split(", ") if a != "design")
+    shape += (2,) if name == "pin_force" else ()  # a vector per pin
+    if q.kind == "bool":
+        return np.zeros(shape, dtype=bool)
+    return np.zeros(shape, dtype=np.int64) if name == "n_ill" else np.full(shape, np.nan)
 
 
 _DENSE_FIELDS = (
@@ -694,14 +695,11 @@ their ``fast`` names where its summary (or trace) has them, NaN otherwise (desig
 
 def _fast_pending(mech, n_design, n_theta, summary, trace) -> dict:
     """NaN arrays for the :data:`FAST_PENDING` quantities (and traces) that the fast path's outputs lack."""
-    n_step, n_pin = sum(1 for s in mech.steps if s.kind == "circle"), len(mech.pins)
-    shapes = {"transmission_angle_min": (), "transmission_angle_min_steps": (n_step,), "pv_peak": (n_pin,),
-              "pv_mean": (n_pin,), "transmission_angle": (n_theta, n_step), "pressure_velocity": (n_theta, n_pin)}
     fast_name = {name: key for key, name in quantities.contract_names("fast").items()}
     names = [n for n in FAST_PENDING if fast_name.get(n, n) not in summary]
     if trace is not None:
         names += [n for n in FAST_PENDING_TRACES if n not in trace]
-    return {n: np.full((n_design,) + shapes[n], np.nan) for n in names}
+    return {n: _unassembled(mech, n, n_design, n_theta) for n in names}
 
 
 def _physics_assembled(mech, kin, settings, lengths) -> dict:
