@@ -6,19 +6,21 @@ the record's layout (head, ``gait``, ``pins``, totals and checks) is the ``linkw
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
 from . import quantities
-from .evaluate import Evaluation
+from .evaluate import FAST_PENDING, Evaluation
 
 
 def evaluation_record(ev: Evaluation, design: int = 0) -> dict:
     """One design's evaluation as a JSON-ready dict (the ``linkwear evaluate --json`` contract).
 
     Keys: ``mechanism``, ``assembly``, ``angles``, ``assembles``, ``lengths_mm``, ``settings``, and, for a
-    design that assembles, ``gait``, ``pins``, the top-level totals and checks, and ``singular`` (with
-    ``singular_reason`` when True: see :attr:`Evaluation.singular`); for one that does not, ``failure`` (first
+    design that assembles, ``gait``, ``pins``, the top-level totals and checks, the per-circle-step quantities
+    (mappings of the step's point to its value), and ``singular`` (with ``singular_reason`` when True: see
+    :attr:`Evaluation.singular`); for one that does not, ``failure`` (first
     failing step, its angle ranges in degrees, and the margin; ``between_grid`` when it fails only between the
     grid angles).
 
@@ -30,9 +32,27 @@ def evaluation_record(ev: Evaluation, design: int = 0) -> dict:
     if "cond_max" in record and ev.settings.method == "fast" and not np.isfinite(record["cond_max"]):
         reasons["cond_max"] = "not computed on the fast path, whose pivot test found every angle well-conditioned"
     record = _strict(record, "", reasons)
+    if ev.settings.method == "fast":
+        _fast_pending(record, reasons)
     if reasons:
         record["null_reasons"] = reasons
     return record
+
+
+_PENDING_KEYS = tuple(quantities.quantity(n).contracts["evaluate_json"] for n in FAST_PENDING + ("pv_peak_max",))
+
+
+def _fast_pending(record, reasons):
+    """Name the nulls of the quantities the fast path does not compute yet (:data:`evaluate.FAST_PENDING`); the
+    ``transmission_ok`` flag of a null angle is null too."""
+    for path in reasons:
+        key = re.sub(r"\[\d+\]", "[]", path)
+        if any(key == k or key.startswith(k + ".") for k in _PENDING_KEYS):
+            reasons[path] = "not computed on the fast path yet (its generated kernel lacks it); use the dense method"
+    flag = quantities.quantity("transmission_ok").contracts["evaluate_json"]
+    if record.get(quantities.quantity("transmission_angle_min").contracts["evaluate_json"], 0) is None:
+        record[flag] = None
+        reasons[flag] = "follows transmission_angle_min_deg, which is null"
 
 
 def _strict(value, path, reasons):
@@ -95,6 +115,18 @@ def _pins(ev: Evaluation, design: int) -> list:
     ]
 
 
+def _steps(ev: Evaluation, design: int) -> dict:
+    """The per-circle-step quantities, each a mapping of the step's point name to its value."""
+    points = [s.point for s in ev.mechanism.steps if s.kind == "circle"]
+    out = {}
+    for name in quantities.in_scope("step"):
+        q = quantities.quantity(name)
+        if "evaluate_json" in q.contracts:
+            values = ev[name][design]
+            out[q.contracts["evaluate_json"]] = {p: _record_number(q, values[k]) for k, p in enumerate(points)}
+    return out
+
+
 def _head(ev: Evaluation, design: int) -> dict:
     s = ev.settings
     key = {n: quantities.quantity(n).contracts["evaluate_json"] for n in _HEAD + ("lengths",)}
@@ -118,6 +150,7 @@ def _record(ev: Evaluation, design: int) -> dict:
     record["gait"] = _section(ev, design, "gait.")
     record["pins"] = _pins(ev, design)
     record.update(_section(ev, design, ""))
+    record.update(_steps(ev, design))
     if record["singular"]:
         record["singular_reason"] = (
             f"{int(ev.n_ill[design])} crank angle(s) with cond(Phi_q^T) above {ev.settings.cond_threshold:g}: the "

@@ -45,8 +45,9 @@ def evaluation_text(record: dict) -> str:
 
 Q = quantities.quantity
 
-_GAIT_ROWS = ("duty", "step", "clearance", "flatness", "ripple")
-_PIN_COLUMNS = ("rotation", "slip_dominated", "mean_force", "peak_force", "wear_mean", "wear_exact")
+_GAIT_ROWS = ("duty", "step", "clearance", "flatness", "ripple", "transmission_angle_min", "transmission_ok")
+_PIN_COLUMNS = ("rotation", "slip_dominated", "mean_force", "peak_force", "wear_mean", "wear_exact", "pv_peak",
+                "pv_mean")  # fmt: skip
 _PIN_TOTALS = {"wear_mean": "wear_total_mean", "wear_exact": "wear_total_exact"}
 """The per-pin columns whose total row is a per-design quantity."""
 _CHECK_ROWS = ("energy_check", "power_residual", "crank_torque_integral", "newton_euler_residual", "cond_max",
@@ -60,22 +61,33 @@ def _shown(name: str, value, reason: str | None = None) -> str:
     q = Q(name)
     if isinstance(value, str):
         return value
+    if q.kind == "bool" and value is not None:
+        return "yes" if value else "no"
     return _f(None if value is None else q.to_display(value), q.fmt, reason)
 
 
 def _gait_table(record: dict) -> str:
-    rows = [[Q(n).label, _shown(n, quantities.record_value(record, n)), Q(n).display_unit] for n in _GAIT_ROWS]
-    return text_table(["metric", "value", "unit"], rows, align="lrl")
+    shown = [n for n in _GAIT_ROWS if _optional(record, n) is not None or n in _GAIT_ROWS[:5]]  # older records
+    rows = [[Q(n).label, _shown(n, quantities.record_value(record, n)), "" if Q(n).kind == "bool" else
+             Q(n).display_unit] for n in shown]  # fmt: skip
+    table = text_table(["metric", "value", "unit"], rows, align="lrl")
+    steps = record.get(Q("transmission_angle_min_steps").contracts["evaluate_json"])
+    if steps:
+        q = Q("transmission_angle_min_steps")
+        table += f"\n{q.label} per step [{q.display_unit}]: " + "  ".join(
+            f"{p} {_shown(q.name, v)}" for p, v in steps.items())  # fmt: skip
+    return table
 
 
 def _pin_table(record: dict) -> str:
     unit_in_title = Q("wear_mean").display_unit
-    headers = ["pin"] + [Q(n).label if Q(n).display_unit == unit_in_title else Q(n).header() for n in _PIN_COLUMNS]
-    values = {n: quantities.pin_values(record, n) for n in _PIN_COLUMNS}
-    rows = [[p["name"]] + [_shown(n, values[n][k]) for n in _PIN_COLUMNS] for k, p in enumerate(record["pins"])]
+    columns = [n for n in _PIN_COLUMNS if quantities.pin_key(n) in record["pins"][0]] if record["pins"] else []
+    headers = ["pin"] + [Q(n).label if Q(n).display_unit == unit_in_title else Q(n).header() for n in columns]
+    values = {n: quantities.pin_values(record, n) for n in columns}
+    rows = [[p["name"]] + [_shown(n, values[n][k]) for n in columns] for k, p in enumerate(record["pins"])]
     total = [_shown(_PIN_TOTALS[n], quantities.record_value(record, _PIN_TOTALS[n])) if n in _PIN_TOTALS else ""
-             for n in _PIN_COLUMNS]  # fmt: skip
-    return text_table(headers, rows + [["total"] + total], align="lrlrrrr")
+             for n in columns]  # fmt: skip
+    return text_table(headers, rows + [["total"] + total], align="lrl" + "r" * (len(columns) - 2))
 
 
 def _optional(record: dict, name: str):
@@ -225,6 +237,8 @@ _CMP_ROWS = (
     ("duty", "duty factor", _value("duty")),
     ("wear_total", "total wear [1e-15 m^3]", _display("wear_total_mean")),
     ("wear_peak", "peak pin wear [1e-15 m^3]", _peak_pin_wear),
+    ("transmission_angle_min", "min transmission angle [deg]", lambda r: _optional(r, "transmission_angle_min")),
+    ("pv_peak_max", "peak p.v, largest pin [MPa m/s]", lambda r: _optional(r, "pv_peak_max")),
 )
 """The rows of Table tab:cmp: the key of :data:`paper_claims.COMPARISON`, the label, and linkwear's value."""
 
@@ -243,7 +257,7 @@ def table_comparison(results: dict, mode: str):
     for key, label, get in _CMP_ROWS:
         j = get(jansen)
         o, p = (get(rep) if rep else None), (get(pd) if pd else None)
-        pj, po, pc = paper[key]
+        pj, po, pc = paper.get(key, (None, None, None))  # linkwear's own checks have no paper value
         rows.append([label, j, pj, _diff(j, pj), o, _rel(o, j), p, _rel(p, j), po, pc, _diff(_rel(o, j), pc)])
     columns = ["metric", "Jansen", "Jansen (paper)", "difference", "linkwear's optimum", "change",
                "paper's lengths", "change (paper's lengths)", "optimised (paper)", "change (paper)",
@@ -338,6 +352,7 @@ def table_per_joint(results: dict, mode: str):
     recs = {k: _design_record(results, mode, k) for k in ("jansen", "representative", "paper_design")}
     shown = quantities.quantity("wear_mean").to_display
     wear = {k: ([shown(v) for v in quantities.pin_values(r, "wear_mean")] if r else None) for k, r in recs.items()}
+    pv = {k: _pin_pv(r) for k, r in recs.items()}
     names = [p["name"] for p in recs["jansen"]["pins"]]
     rows = []
     for n, name in enumerate(names + ["total"]):
@@ -347,12 +362,22 @@ def table_per_joint(results: dict, mode: str):
         paper = PER_JOINT_TOTAL if name == "total" else PER_JOINT_WEAR.get(name, (None, None, None))
         j, o, p = pick("jansen"), pick("representative"), pick("paper_design")
         rows.append([name, j, paper[0], _diff(j, paper[0]), o, _rel(o, j), paper[1], paper[2], _diff(_rel(o, j),
-                     paper[2]), p, _rel(p, j)])  # fmt: skip
+                     paper[2]), p, _rel(p, j)] + [None if pv[k] is None or n == len(names) else pv[k][n]
+                                                  for k in ("jansen", "representative")])  # fmt: skip
     columns = ["pin", "Jansen", "Jansen (paper)", "difference", "linkwear's optimum", "change", "optimised (paper)",
-               "change (paper)", "change difference", "paper's lengths", "change (paper's lengths)"]  # fmt: skip
+               "change (paper)", "change difference", "paper's lengths", "change (paper's lengths)",
+               "peak p.v, Jansen [MPa m/s]", "peak p.v, linkwear's optimum [MPa m/s]"]  # fmt: skip
     return Table(f"per-joint-{mode}", f"Per-cycle joint wear (1e-15 m^3 per cycle), Jansen vs optimised (mode "
                  f"'{mode}')", columns, rows, ["", ".3f", ".2f", "+.3f", ".3f", "+.1%", ".2f", "+.0%", "+.1%", ".3f",
-                 "+.1%"], label=f"tab:perjoint-{mode}")  # fmt: skip
+                 "+.1%", ".4f", ".4f"], label=f"tab:perjoint-{mode}")  # fmt: skip
+
+
+def _pin_pv(record):
+    """The pins' peak p.v [MPa m/s] of an evaluate record (None without a record, or for a record without them)."""
+    try:
+        return quantities.pin_values(record, "pv_peak") if record else None
+    except quantities.MissingQuantityError:
+        return None
 
 
 def _claim_cell(value, spec):
