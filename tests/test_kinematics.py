@@ -6,6 +6,7 @@ velocity and acceleration come from differentiating the loop equation by hand.
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -373,3 +374,18 @@ def test_the_smallest_transmission_angle_sits_where_crank_and_frame_line_up():
     mu = kinematics.transmission_angle(mech, lengths, kin.pos)
     assert mu.min() == pytest.approx(math.acos(7.0 / 12.0), rel=1e-13)
     assert np.argmin(mu[0, :, 0]) == 0
+
+
+def test_corners_of_rigid_bodies_are_no_joints_and_do_not_count_in_the_minimum():
+    from linkwear import Settings, evaluate, load_mechanism
+
+    jansen = load_mechanism("jansen")
+    circles = [s.point for s in jansen.steps if s.kind == "circle"]
+    assert dict(zip(circles, kinematics.joint_steps(jansen), strict=True)) == {
+        "J2": True, "J3": False, "J4": True, "J5": True, "F": False}  # fmt: skip
+    leg = load_mechanism(str(Path(__file__).parents[1] / "examples" / "fourbar_leg.toml"))
+    ev = evaluate(leg, settings=Settings(method="dense"))
+    per_step = dict(zip([s.point for s in leg.steps if s.kind == "circle"], ev.transmission_angle_min_steps[0],
+                        strict=True))  # fmt: skip
+    assert per_step["F"] < per_step["C"]  # the foot's fixed corner is the smaller angle, but it transmits nothing
+    assert ev.transmission_angle_min[0] == per_step["C"] and ev.transmission_ok[0]

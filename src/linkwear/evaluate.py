@@ -152,8 +152,9 @@ class Evaluation(Mapping):
     newton_euler_residual : (n_design,) [-], see :func:`linkwear.dynamics.newton_euler_residual`
     cond_max : (n_design,) [-], largest cond(Φ_qᵀ) (dense method only; NaN on the fast path)
     n_ill : (n_design,) int, angles solved by least squares and left out of the mean forces
-    transmission_angle_min : (n_design,) [rad], the smallest transmission angle of any circle step over the cycle
-        (:func:`linkwear.kinematics.transmission_angle`; see also :attr:`transmission_ok`)
+    transmission_angle_min : (n_design,) [rad], the smallest transmission angle of any joint over the cycle
+        (:func:`linkwear.kinematics.transmission_angle`; corners of rigid bodies, whose angle is fixed, do not count:
+        :func:`linkwear.kinematics.joint_steps`; see also :attr:`transmission_ok`)
     transmission_angle_min_steps : (n_design, n_circle_step) [rad], the same per circle step
     pv_peak, pv_mean : (n_design, n_pin) [Pa m/s], peak and cycle mean (well-conditioned angles, as
         ``mean_force``) of the bearing's p·v (:func:`linkwear.wear.pressure_velocity`)
@@ -764,15 +765,21 @@ def _cycle_mean(values, good) -> np.ndarray:
 
 
 def _transmission(mech, lengths, pos) -> dict:
-    """The transmission angle of every circle step (trace) and its minima per step and per design [rad]; π/2 for
-    a mechanism without circle steps."""
+    """The transmission angle of every circle step (trace) and its minima per step and per design [rad]."""
     mu = kinematics.transmission_angle(mech, lengths, pos)
     per_step = np.min(mu, axis=1)
     return {
         "transmission_angle": mu,
         "transmission_angle_min_steps": per_step,
-        "transmission_angle_min": np.min(per_step, axis=1, initial=np.pi / 2),
+        "transmission_angle_min": transmission_minimum(mech, per_step),
     }
+
+
+def transmission_minimum(mech, per_step) -> np.ndarray:
+    """The smallest transmission angle of a design's joints, shape (n_design,) [rad], from the per-circle-step minima
+    (n_design, n_circle_step): the corners of rigid bodies (:func:`linkwear.kinematics.joint_steps`) do not count;
+    π/2 where no step places a joint."""
+    return np.min(per_step[:, kinematics.joint_steps(mech)], axis=1, initial=np.pi / 2)
 
 
 def _pressure_velocity(mech, motion, force_mag, good, settings) -> dict:

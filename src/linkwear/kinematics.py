@@ -192,6 +192,15 @@ def periodic_derivatives(values: np.ndarray, theta_step: float, omega: float, ax
     return (ahead - behind) / (2.0 * dt), (ahead - 2.0 * values + behind) / (dt * dt)
 
 
+def joint_steps(mechanism: Mechanism) -> np.ndarray:
+    """Which circle steps place a joint between two links, shape (n_circle_step,) bool, in the order of the circle
+    steps: False for a step that places a corner of one rigid body (its point and both parents are points of the
+    same body), whose angle never changes and transmits nothing (Jansen's J3 and F, TrotBot's J8)."""
+    bodies = [{p for bar in body.bars for p in bar} for body in mechanism.bodies]
+    return np.array([not any({s.point, *s.parents} <= points for points in bodies)
+                     for s in mechanism.steps if s.kind == "circle"], dtype=bool)  # fmt: skip
+
+
 def transmission_angle(mechanism: Mechanism, lengths, pos) -> np.ndarray:
     """The transmission angle of every circle step at every angle, folded to [0, π/2] [rad].
 
