@@ -23,10 +23,7 @@ PHYSICS = ("linkwear.kinematics", "linkwear.dynamics", "linkwear.wear", "linkwea
 ABOVE_PHYSICS = ("linkwear.evaluate", "linkwear.execution", "linkwear.studies", "linkwear.report", "linkwear.commands",
                  "linkwear.cli")  # fmt: skip
 
-KNOWN_CYCLES = {
-    "fast path": {"linkwear.fast", "linkwear.fast_batch", "linkwear.fast_codegen"},
-    # fast -> fast_codegen -> fast_batch -> fast, held apart by lazy imports (issue 13 item 2, the fast-path work)
-}
+KNOWN_CYCLES: dict = {}
 """Import cycles that are being removed elsewhere: each is an expected failure until it is gone."""
 
 KNOWN_UPWARD: dict = {}

@@ -23,10 +23,33 @@ import math
 
 import numpy as np
 
-from .fast import _jit
-
-LANES = 128
-"""Designs evaluated together by the vectorised kernel."""
+from .fast_core import (
+    E_DIFF,
+    FPEAK,
+    FSUM,
+    G_CNT,
+    G_V,
+    G_VV,
+    G_XMAX,
+    G_XMIN,
+    G_Y,
+    G_YY,
+    HI,
+    LANES,
+    LIMIT,
+    LO,
+    N_GOOD,
+    N_ILL,
+    REACH,
+    T_INT,
+    T_PEAK,
+    TINY,
+    WORST,
+    WORST_F,
+    WORST_M,
+    _jit,
+)
+from .fast_core import scratch_rows as _scratch_rows
 
 _HALF_PI, _QUARTER_PI, _TAN_PI_8 = math.pi / 2, math.pi / 4, math.tan(math.pi / 8)
 _ATAN = tuple((-1.0) ** n / (2 * n + 1) for n in range(13))  # atan z = Σ (-1)^n z^(2n+1)/(2n+1), |z| <= 0.2
@@ -50,6 +73,9 @@ def atan2(y, x):
     a = math.pi - a if x < 0.0 else a
     return -a if y < 0.0 else a
 
+
+scratch_rows = _jit(inline=True)(_scratch_rows)
+"""First rows of the masses, inertias and bar weights in S (:func:`linkwear.fast_core.scratch_rows`), compiled."""
 
 atan2_call = _jit(atan2.py_func) if hasattr(atan2, "py_func") else atan2
 """The same function compiled on its own: the generated kernels call it (LLVM inlines it), so numba types one
@@ -323,19 +349,6 @@ def _dense_rest(nk, m, m0, rem, M, x, z, good, tiny):
             good[k] = False
         for i in range(m):
             z[rem[m0 + i, 1], k] = y[i]
-
-
-# Rows of a chunk's scratch table S (rows, LANES): the per-design numbers the passes share. Rows from FSUM on
-# hold each pin's force sum, then each body's mass and inertia, then each bar's weight (see scratch_rows).
-(WORST, LO, HI, LIMIT, REACH, TINY, FPEAK, N_GOOD, N_ILL, T_PEAK, T_INT, E_DIFF, WORST_F, WORST_M,
- G_CNT, G_XMIN, G_XMAX, G_Y, G_YY, G_V, G_VV, FSUM) = range(22)  # fmt: skip
-
-
-@_jit(inline=True)
-def scratch_rows(n_pin, n_body, n_bar):
-    """First rows of the masses, inertias and bar weights in S, and the number of rows."""
-    mass = FSUM + n_pin
-    return mass, mass + n_body, mass + 2 * n_body, mass + 2 * n_body + n_bar
 
 
 @_jit(inline=True)

@@ -13,7 +13,7 @@ kernel also writes the per-angle traces (positions, velocities, step margins, st
 
 The source depends only on the plan's integer tables, not on the design, the assembly mode or the settings
 (branch signs, crank direction and the settings are arguments), so the Jansen leg's two modes share one
-kernel. It is written to a content-addressed file in the private cache folder (:func:`linkwear.fast.cache_folder`)
+kernel. It is written to a content-addressed file in the private cache folder (:func:`linkwear.fast_core.cache_folder`)
 and imported from there, so numba caches its compiled form on disk (in the same folder): the first use of a new
 mechanism structure compiles it, and later runs load it. Every plan is covered (a block whose remaining system
 after the static elimination is larger than 2 x 2 gets the generic kernel's partial pivoting, with the row swaps
@@ -41,8 +41,8 @@ import tempfile
 import threading
 from pathlib import Path
 
-from . import fast, fast_batch, fast_ir
-from .fast_batch import FSUM, LANES, scratch_rows
+from . import fast_batch, fast_core, fast_ir
+from .fast_core import FSUM, LANES, scratch_rows
 
 _TAN_PI_8 = math.tan(math.pi / 8)
 
@@ -723,13 +723,13 @@ def _import(text: str):
 
     The file is imported only if it is a regular file that this user owns, that nobody else can write, and whose
     text is exactly ``text``; anything else is replaced first. numba's cache files for the module live in the
-    same folder (:func:`linkwear.fast.numba_cache_in`), cleaned of entries linkwear did not write."""
+    same folder (:func:`linkwear.fast_core.numba_cache_in`), cleaned of entries linkwear did not write."""
     digest = hashlib.sha256((text + _stamp()).encode()).hexdigest()[:20]
     if digest in _MODULES:
         return _MODULES[digest]
     name = f"linkwear_kernel_{digest}"
     folder = cache_dir()
-    fast.clean(folder)
+    fast_core.clean(folder)
     path = folder / f"{name}.py"
     if not _written_by_us(path, text):  # absent, altered since written, or not ours
         handle, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
@@ -744,7 +744,7 @@ def _import(text: str):
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
-    with fast.numba_cache_in(folder):
+    with fast_core.numba_cache_in(folder):
         spec.loader.exec_module(module)
     module.__linkwear_lines__ = text.count("\n") + text.count("\\n")  # with the statements of the bodies
     _MODULES[digest] = module
@@ -753,7 +753,7 @@ def _import(text: str):
 
 def _written_by_us(path: Path, text: str) -> bool:
     """Whether ``path`` is a regular file of this user's, that nobody else can write, holding ``text``."""
-    if path.is_symlink() or not path.is_file() or fast.not_private(path):
+    if path.is_symlink() or not path.is_file() or fast_core.not_private(path):
         return False
     try:
         return path.read_text(encoding="utf-8") == text
@@ -794,8 +794,8 @@ def compile_seconds(plan) -> float:
 
 
 def cache_dir() -> Path:
-    """The private folder of generated kernels (:func:`linkwear.fast.cache_folder`); OSError if there is none."""
-    folder = fast.cache_folder()
+    """The private folder of generated kernels (:func:`linkwear.fast_core.cache_folder`); OSError if there is none."""
+    folder = fast_core.cache_folder()
     if folder is None:
         raise OSError("no private folder for linkwear's generated kernels (set LINKWEAR_CACHE_DIR)")
     return folder
