@@ -769,7 +769,7 @@ def _stamp() -> str:
     if not _STAMP:
         import numba
 
-        parts = [Path(m.__file__).read_bytes() for m in (fast_batch, sys.modules[__name__], fast_ir)]
+        parts = [Path(m.__file__).read_bytes() for m in (fast_core, fast_batch, sys.modules[__name__], fast_ir)]
         parts.append(numba.__version__.encode())
         _STAMP.append(hashlib.sha256(b"\0".join(parts)).hexdigest())
     return _STAMP[0]
