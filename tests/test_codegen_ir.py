@@ -1,5 +1,6 @@
 """The generated kernels' loop bodies lowered to LLVM IR (linkwear.fast_ir) give the bits of the same statements
-compiled by numba as Python, and of the generic table-driven kernel."""
+compiled by numba as Python; the trace-writing kernel gives the summaries kernel's bits, and both agree with the
+dense reference to 1e-9 (tests/test_fast.py, and here for a plan with a remainder larger than 2 x 2)."""
 
 import dataclasses
 import functools
@@ -61,25 +62,28 @@ def test_lowered_bodies_give_the_bits_of_the_python_statements(name, modes, fres
 
 
 @pytest.mark.parametrize("name", ["jansen", "klann", "strider", "trotbot"])
-def test_lowered_kernels_give_the_bits_of_the_generic_kernel(name, fresh):
+def test_the_trace_kernel_gives_the_bits_of_the_summaries_kernel(name, fresh):
     mech, lengths = _designs(name, n=150, spread=0.05, seed=3)
     s = Settings(method="fast", angles=73)
     for mode in mech.assemblies:
         traced = evaluate(mech, lengths, assembly=mode, settings=s)
         summaries = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
-        fresh.setattr(fast, "GENERATED", False)
-        generic = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
-        fresh.setattr(fast, "GENERATED", True)
-        assert not generic.assembles.all() or name != "jansen"
-        _same_bits(summaries, generic, f"{name} {mode}")
-        traced = dataclasses.replace(traced, **{f: None for f in _arrays(traced) if f not in _arrays(generic)})
-        _same_bits(traced, generic, f"{name} {mode} trace kernel")
+        assert not summaries.assembles.all() or name != "jansen"
+        traced = dataclasses.replace(traced, **{f: None for f in _arrays(traced) if f not in _arrays(summaries)})
+        _same_bits(traced, summaries, f"{name} {mode} trace kernel")
+
+
+def _agree(a, b, what):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert np.array_equal(np.isnan(a), np.isnan(b)), what
+    scale = max(np.nanmax(np.abs(b)), 1e-300)
+    assert np.nanmax(np.abs(a - b)) <= 1e-9 * scale, what
 
 
 def test_remainders_larger_than_two_by_two_get_a_generated_pivoted_solve(fresh):
     # with ±1 pivots restricted to +1 the static elimination leaves Klann's first block with a 4 x 4 remainder,
-    # which the generic kernel solves with partial pivoting (fast_batch._dense_rest): the generated kernel does
-    # the same arithmetic with the row swaps as selects
+    # which the generated kernel solves with partial pivoting (the row swaps as selects): the dense reference
+    # agrees to 1e-9, and the trace-writing kernel gives the summaries kernel's bits
     fresh.setattr(fast, "_EXACT_PIVOTS", (1.0,))
     fresh.setattr(fast, "_PLANS", {})
     mech, lengths = _designs("klann", n=150, spread=0.05, seed=9)
@@ -89,9 +93,10 @@ def test_remainders_larger_than_two_by_two_get_a_generated_pivoted_solve(fresh):
     s = Settings(method="fast", angles=73)
     traced = evaluate(mech, lengths, assembly=mode, settings=s)
     summaries = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
-    fresh.setattr(fast, "GENERATED", False)
-    generic = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
-    assert generic.assembles.any() and not generic.assembles.all()
-    _same_bits(summaries, generic, "klann 4 x 4")
-    traced = dataclasses.replace(traced, **{f: None for f in _arrays(traced) if f not in _arrays(generic)})
-    _same_bits(traced, generic, "klann 4 x 4 trace kernel")
+    dense = evaluate(mech, lengths, assembly=mode, settings=dataclasses.replace(s, method="dense"), traces=False)
+    assert summaries.assembles.any() and not summaries.assembles.all()
+    assert np.array_equal(summaries.assembles, dense.assembles)
+    for field in ("wear_exact", "mean_force", "peak_force", "crank_torque_peak", "step", "duty", "rotation"):
+        _agree(getattr(summaries, field), getattr(dense, field), f"klann 4 x 4 {field}")
+    traced = dataclasses.replace(traced, **{f: None for f in _arrays(traced) if f not in _arrays(summaries)})
+    _same_bits(traced, summaries, "klann 4 x 4 trace kernel")

@@ -124,35 +124,16 @@ def _designs(mech, n):
     return mech.default_lengths() * (1 + 0.01 * rng.standard_normal((n, mech.n_lengths)))
 
 
-def test_a_mechanism_above_the_generated_kernel_limit_runs_on_the_generic_kernel(tmp_path, capsys):
+def test_a_mechanism_above_the_generated_kernel_limit_runs_on_the_dense_path(tmp_path, capsys):
     from linkwear import fast_codegen
 
     path = tmp_path / "chain12.toml"
     path.write_text(chain_description(12))
     mech = load_mechanism(path)
     assert len(mech.bodies) == 27 > fast.MAX_GENERATED_BODIES
-    lengths = _designs(mech, 64)
-    s = Settings(method="fast", angles=60)
     before = set(fast_codegen._MODULES)
-    got = evaluate(mech, lengths, settings=s, traces=False)
-    assert set(fast_codegen._MODULES) == before  # no kernel generated for it (the generic kernel ran)
-    notice = [line for line in capsys.readouterr().err.splitlines() if "chain12 has 27 bodies" in line]
-    assert len(notice) == 1 and "generic kernel" in notice[0]
-    ref = evaluate(mech, lengths, settings=Settings(method="dense", angles=60), traces=False)
-    assert got.assembles.all() and np.array_equal(got.assembles, ref.assembles)
-    for field in ("wear_exact", "mean_force", "crank_torque_peak", "step", "duty"):
-        a, b = getattr(got, field), getattr(ref, field)
-        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b)), field
-    traced = evaluate(mech, lengths[:2], settings=s)  # traces above the limit: from the dense path
-    assert np.isfinite(traced.cond).all()
-
-
-def test_a_mechanism_above_the_generic_kernel_limit_runs_on_the_dense_path(tmp_path, capsys):
-    path = tmp_path / "chain40.toml"
-    path.write_text(chain_description(40))
-    mech = load_mechanism(path)
-    assert len(mech.bodies) == 83 > fast.MAX_GENERIC_BODIES
     ev = evaluate(mech, _designs(mech, 2), settings=Settings(method="fast", angles=24), traces=False)
+    assert set(fast_codegen._MODULES) == before  # no kernel generated for it
     assert ev.settings.method == "dense" and ev.assembles.all() and np.isfinite(ev.wear_total_exact).all()
-    notice = [line for line in capsys.readouterr().err.splitlines() if "chain40 has 83 bodies" in line]
+    notice = [line for line in capsys.readouterr().err.splitlines() if "chain12 has 27 bodies" in line]
     assert len(notice) == 1 and "dense path" in notice[0]

@@ -107,24 +107,6 @@ def test_assembly_margin_matches_kinematics(name, mode):
     assert np.allclose(margin, kin.margin, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("name,mode", CASES)
-def test_generated_kernel_matches_generic_kernel(name, mode, monkeypatch):
-    # the generated kernel unrolls the generic kernel's plan with the same operations in the same order, so the
-    # two give the same bits (and the generic one agrees with the dense reference through the test above)
-    from linkwear import fast, fast_batch
-
-    mech, lengths = _designs(name, n=150, spread=0.04, seed=5)
-    s = Settings(method="fast", angles=121)
-    assert fast.batch_kernel(fast.make_plan(mech, mode)) is not fast_batch.kernel
-    generated = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
-    monkeypatch.setattr(fast, "GENERATED", False)
-    generic = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
-    assert generated.assembles.any() and np.array_equal(generated.assembles, generic.assembles)
-    for field in SUMMARY + ("energy_check", "newton_euler_residual", "n_ill"):
-        a, b = np.asarray(getattr(generated, field), float), np.asarray(getattr(generic, field), float)
-        assert np.array_equal(a, b, equal_nan=True), field
-
-
 def test_generated_kernels_are_written_once_to_the_cache_folder(tmp_path, monkeypatch):
     from linkwear import fast, fast_codegen
 
@@ -147,21 +129,18 @@ def test_generated_kernels_are_written_once_to_the_cache_folder(tmp_path, monkey
     assert result.assembles.all() and np.isfinite(result.wear_exact).all()
 
 
-def test_plans_the_generator_does_not_cover_run_on_the_generic_kernel(monkeypatch):
-    from linkwear import fast, fast_batch, fast_codegen
+def test_a_plan_without_a_generated_kernel_is_refused_by_the_fast_run(monkeypatch):
+    # the generator covers every plan; a plan without a kernel (none can be written) is refused in one line
+    from linkwear import fast, fast_codegen
 
     mech, lengths = _designs("fourbar", n=20)
     plan = fast.make_plan(mech, "walker")
     monkeypatch.setattr(fast_codegen, "_KERNELS", {})
-    monkeypatch.setattr(fast_codegen, "source", lambda ints: None)  # e.g. a block with a 3 x 3 remainder
-    assert fast.batch_kernel(plan) is fast_batch.kernel and not fast.traces_available(mech, "walker")
-    s = Settings(method="fast", angles=90)
-    a = evaluate(mech, lengths, assembly="walker", settings=s, traces=False)
-    b = evaluate(mech, lengths, assembly="walker", settings=Settings(method="dense", angles=90))
-    _agree(a.wear_exact, b.wear_exact, "wear_exact")
-    traced = evaluate(mech, lengths, assembly="walker", settings=s)  # traces from the dense path
-    for field in ("wear_exact", "pin_force", "crank_torque"):
-        assert np.array_equal(getattr(traced, field), getattr(b, field), equal_nan=True), field
+    monkeypatch.setattr(fast_codegen, "source", lambda ints: None)
+    assert fast.batch_kernel(plan) is None and not fast.traces_available(mech, "walker")
+    with pytest.raises(ValueError, match="mechanism='fourbar': no generated kernel") as error:
+        fast.run(mech, lengths, "walker", Settings(method="fast", angles=90), traces=False)
+    assert "\n" not in str(error.value)
 
 
 def test_a_kernel_file_altered_on_disk_is_rewritten_before_import(tmp_path, monkeypatch):

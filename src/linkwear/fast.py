@@ -7,9 +7,9 @@ order). For a leg built of dyads the blocks are the dyads' statics, 3 x 3 to 6 x
 constant ±1 force rows are eliminated with pivots fixed in advance, which leaves a 2 x 2 system per dyad, so the
 per-angle work is O(bodies). :func:`run` evaluates a batch 128 designs at a time in vector lanes, by the kernel
 that :mod:`linkwear.fast_codegen` writes out for the mechanism's plan (its ``kernel_traces`` variant when
-per-angle traces are wanted). Where there is no generated kernel (a plan the generator does not cover, or
-LINKWEAR_GENERATED=0), summaries come from the generic, table-driven :mod:`linkwear.fast_batch` kernel and
-traces from the dense path. All kernels run on threads over slices of the batch.
+per-angle traces are wanted); the generator covers every plan. The kernels run on threads over slices of the
+batch. Two implementations of the physics remain: the numpy reference (the oracle, and the only one with cond)
+and the generated kernel.
 
 The block-triangular solve is exact (it is Gaussian elimination in a different order), so the fast path agrees
 with the reference to rounding; `tests/test_fast.py` asserts agreement to 1e-9 relative. cond(Φ_qᵀ) is not
@@ -24,7 +24,7 @@ between grid angles (:func:`_assembly_edges`).
 
 Compiled code is cached in a private folder (:func:`cache_folder`: owned by this user, writable by nobody else),
 the first call of a kernel that has to compile says so on stderr (:class:`Compiling`), and mechanisms beyond
-:data:`MAX_GENERATED_BODIES` / :data:`MAX_GENERIC_BODIES` bodies run on the generic kernel / the dense path.
+:data:`MAX_GENERATED_BODIES` bodies run on the dense path.
 Without numba the evaluator falls back to the dense path with a one-line notice.
 """
 
@@ -331,16 +331,14 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
         i["off_ptr"], i["offs"], i["pv_ptr"], i["pv"], i["tg_ptr"], i["tg"], i["cl_ptr"], i["cl"], i["rem_ptr"],
         i["rem"], len(mech.bodies), ok, scal, per_pin, i["zero_ptr"], i["zero"],
     )  # fmt: skip
+    function = trace_kernel(plan) if traces else batch_kernel(plan)
+    if function is None:
+        raise ValueError(f"mechanism={mech.name!r}: no generated kernel for it (see trace_kernel); evaluate it on "
+                         "the dense path")  # fmt: skip
     if traces:
-        function = trace_kernel(plan)
-        if function is None:
-            raise ValueError("no trace kernel for this mechanism: evaluate on the dense path (see trace_kernel)")
-        trace_args = (tr["pos"], tr["vel"], tr["step_margin"], tr["stance"], tr["pin_force"], tr["crank_torque"],
-                      tr["energy_torque"], tr["ill"])  # fmt: skip
-        _run_threads(function, args + trace_args, n_design, _what(plan, function, traces=True))
-    else:
-        function = batch_kernel(plan)
-        _run_threads(function, args, n_design, _what(plan, function, traces=False))
+        args += (tr["pos"], tr["vel"], tr["step_margin"], tr["stance"], tr["pin_force"], tr["crank_torque"],
+                 tr["energy_torque"], tr["ill"])  # fmt: skip
+    _run_threads(function, args, n_design, _what(plan, traces=traces))
     summary = {name: scal[:, n] for n, name in enumerate(SUMMARY_SCALARS)}
     summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})
     summary["ok"] = ok
@@ -429,86 +427,62 @@ angles as ill for any threshold. At the default threshold 1e8 that is a margin b
 (1.5e-4 for Jansen's leg, whose own margin is 0.012); the built-ins' defaults stay on the fast path."""
 
 
-GENERATED = os.environ.get("LINKWEAR_GENERATED", "1") != "0"
-"""Use the batch kernel generated for the mechanism (:mod:`linkwear.fast_codegen`); LINKWEAR_GENERATED=0 runs
-the generic table-driven kernel of :mod:`linkwear.fast_batch` for summaries (same plan, same bits) and the
-dense path for traces."""
-
-
 MAX_GENERATED_BODIES = 20
 """Largest mechanism (in bodies) that gets a generated kernel. Its first compile grows slowly with the mechanism
 (CPU time on a 2-core AMD EPYC, AVX2, once the shared helpers are compiled: Klann, 5 bodies, Jansen, 7, and
-Strider, the largest built-in with 9, about 6-7 s each; a 19-body chain about 11 s); above this size the generic
-kernel runs it, compiled once for every mechanism, and traces come from the dense path."""
-
-MAX_GENERIC_BODIES = 80
-"""Largest mechanism (in bodies) for the generic kernel, whose scratch matrix holds (3 x bodies)^2 numbers per
-vector lane (60 MB at 80 bodies); larger ones are evaluated on the dense path."""
-
-GENERIC_SECONDS = 30
-"""Expected first compile of the generic kernel [s] (once per installation; cached afterwards)."""
+Strider, the largest built-in with 9, about 6-7 s each; a 19-body chain about 11 s); larger mechanisms are
+evaluated on the dense path."""
 
 MARGIN_SECONDS = 5
 """Expected first compile of the assembly-margin kernel [s] (once per installation; cached afterwards)."""
 
 
 def too_large(mech: Mechanism) -> bool:
-    """Whether the mechanism is too large for either fast kernel (then it runs on the dense path)."""
-    if len(mech.bodies) > MAX_GENERIC_BODIES:
-        _notice(f"{mech.name} has {len(mech.bodies)} bodies, more than the {MAX_GENERIC_BODIES} of the fast kernels; "
-                "using the dense path")  # fmt: skip
+    """Whether the mechanism is too large for a generated kernel (:data:`MAX_GENERATED_BODIES`: their compile
+    time grows with the mechanism), or there is no folder to write one to; then it runs on the dense path."""
+    if len(mech.bodies) > MAX_GENERATED_BODIES:
+        _notice(f"{mech.name} has {len(mech.bodies)} bodies, more than the {MAX_GENERATED_BODIES} that generated "
+                "kernels are made for (their compile time grows with the mechanism); using the dense path")  # fmt: skip
+        return True
+    if AVAILABLE and cache_folder() is None:  # pragma: no cover - not even a fresh temporary folder
+        _notice("no private folder for generated kernels (set LINKWEAR_CACHE_DIR); using the dense path")
         return True
     return False
 
 
-def generated_size_ok(plan: Plan) -> bool:
-    """Whether the plan is small enough for a generated kernel (:data:`MAX_GENERATED_BODIES`); says so if not."""
-    n_body = len(plan.ints["body_first"])
-    if n_body <= MAX_GENERATED_BODIES:
-        return True
-    _notice(f"{plan.name} has {n_body} bodies, more than the {MAX_GENERATED_BODIES} that generated kernels are "
-            "made for (their compile time grows with the mechanism); using the generic kernel, and the dense "
-            "path for traces")  # fmt: skip
-    return False
+def _what(plan: Plan, *, traces: bool):
+    """What compiling the plan's kernel is, for :class:`Compiling`: its description and seconds."""
+    from . import fast_codegen
 
-
-def _what(plan: Plan, function, *, traces: bool):
-    """What compiling ``function`` for the plan is, for :class:`Compiling`: its description and seconds."""
-    from . import fast_batch, fast_codegen
-
-    if function is fast_batch.kernel:
-        return "the generic fast kernel", GENERIC_SECONDS
     kind = "trace-writing fast kernel" if traces else "fast kernel"
     return f"the {kind} for {plan.name or 'this mechanism'}", fast_codegen.compile_seconds(plan)
 
 
 def batch_kernel(plan: Plan):
-    """The summaries kernel for a plan: the generated one where it covers the plan, else the generic one."""
-    from . import fast_batch
-
+    """The plan's generated summaries kernel, or None where there is none (see :func:`trace_kernel`)."""
     module = _generated(plan)
-    return fast_batch.kernel if module is None else module.kernel
+    return None if module is None else module.kernel
 
 
 def trace_kernel(plan: Plan):
-    """The kernel that also writes per-angle traces: the generated one, or None where there is none (a plan
-    the generator does not cover, LINKWEAR_GENERATED=0, no writable cache folder); the caller then evaluates
-    on the dense path (the reference: the same traces to 1e-9, and cond as well)."""
+    """The plan's generated kernel that also writes per-angle traces, or None where there is none (a plan larger
+    than :data:`MAX_GENERATED_BODIES`, no writable cache folder); the caller then evaluates on the dense path
+    (the reference: the same numbers to 1e-9, and cond as well)."""
     module = _generated(plan)
     return None if module is None else module.kernel_traces
 
 
 def _generated(plan: Plan):
-    """The plan's generated kernel module, or None (not covered, LINKWEAR_GENERATED=0, no cache folder)."""
+    """The plan's generated kernel module, or None (too large, no cache folder)."""
     from . import fast_codegen
 
-    if not GENERATED or not generated_size_ok(plan):
+    if len(plan.ints["body_first"]) > MAX_GENERATED_BODIES:
         return None
     try:
         return fast_codegen.module(plan)
     except OSError as error:  # pragma: no cover - no writable cache folder at all
-        warnings.warn(f"linkwear: generated kernels unavailable ({error}); using the generic kernel and the "
-                      "dense path for traces", stacklevel=3)  # fmt: skip
+        warnings.warn(f"linkwear: generated kernels unavailable ({error}); evaluate on the dense path",
+                      stacklevel=3)  # fmt: skip
         return None
 
 

@@ -1,24 +1,22 @@
-"""Kernels written out per mechanism: the batch kernel's hot loops as straight-line code for one plan.
+"""Kernels written out per mechanism: the fast path's hot loops as straight-line code for one plan.
 
-The generic lane kernel of :mod:`linkwear.fast_batch` reads the mechanism from integer tables, so every
-construction step, bar, matrix entry and elimination step is a short loop over the designs of a chunk: a few
-hundred loops per crank angle, each storing its result to memory for the next. Here the same plan is unrolled
-into Python source, one statement per operation, with the mechanism's indices and the constant entries of
-Φ_qᵀ (the ±1 of the force rows) folded in, so that a crank angle is a single loop over the designs whose values
-stay in registers and which the compiler turns into vector instructions as a whole. The arithmetic, and its
-order, is that of the generic kernel, so the two give the same bits; the wear sums are streamed per angle pair
-instead of read back from a per-angle history, and the work between and after the loops (mass model,
-ill-conditioning threshold, power balance, summaries) is the generic kernel's own functions. A twin of the
-kernel also writes the per-angle traces (positions, velocities, step margins, stance, pin forces, torques).
+:func:`linkwear.fast.make_plan` puts a mechanism into integer tables (construction steps, bars, matrix entries,
+elimination steps). Here a plan is unrolled into Python source, one statement per operation, with the
+mechanism's indices and the constant entries of Φ_qᵀ (the ±1 of the force rows) folded in, so that a crank angle
+is a single loop over the designs of a chunk whose values stay in registers and which the compiler turns into
+vector instructions as a whole. This is the fast path's only implementation of the physics; the numpy reference
+(:func:`linkwear.evaluate` with ``method="dense"``) agrees with it to 1e-9 (`tests/test_fast.py`). The wear
+sums are streamed per angle pair, and the work between and after the loops (mass model, ill-conditioning
+threshold, power balance, summaries) is :mod:`linkwear.fast_batch`'s shared functions. A twin of the kernel also
+writes the per-angle traces (positions, velocities, step margins, stance, pin forces, torques).
 
 The source depends only on the plan's integer tables, not on the design, the assembly mode or the settings
 (branch signs, crank direction and the settings are arguments), so the Jansen leg's two modes share one
 kernel. It is written to a content-addressed file in the private cache folder (:func:`linkwear.fast_core.cache_folder`)
 and imported from there, so numba caches its compiled form on disk (in the same folder): the first use of a new
 mechanism structure compiles it, and later runs load it. Every plan is covered (a block whose remaining system
-after the static elimination is larger than 2 x 2 gets the generic kernel's partial pivoting, with the row swaps
-as selects); a plan larger than :data:`linkwear.fast.MAX_GENERATED_BODIES` gets no kernel, and the caller runs
-the generic kernel (and the dense path for traces).
+after the static elimination is larger than 2 x 2 gets a partial pivoting, with the row swaps as selects); a
+mechanism larger than :data:`linkwear.fast.MAX_GENERATED_BODIES` is evaluated on the dense path instead.
 
 numba types and lowers a function statement by statement, about a millisecond per operation, which made the
 first compile of a kernel take 15-20 s of CPU for Jansen's leg. The big lane-loop bodies (pass 1, pass 2 and
@@ -136,7 +134,7 @@ def _load(code, row: int) -> str:
 
 
 def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
-    """Statements of fast_batch._circle_position (and _circle with ``rates``) for step n; returns its point."""
+    """Statements of circle step n (fast_batch._circle_position; with ``rates`` also its rates); returns its point."""
     (x1, y1), (x2, y2) = P[i1], P[i2]
     dx, dy = code.sub(x2, x1), code.sub(y2, y1)
     dist = code.let(f"math.sqrt({dx} * {dx} + {dy} * {dy})")
@@ -170,7 +168,7 @@ def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
 
 
 def _attach(code, X, i1, i2, u, v):
-    """One of fast_batch._attach's three rows: the point fixed to the bar i1-i2, for positions or rates."""
+    """One of an attached point's three rows: the point fixed to the bar i1-i2, for positions or rates."""
     rx, ry = code.sub(X[i2][0], X[i1][0]), code.sub(X[i2][1], X[i1][1])
     ox = code.sub(code.add(X[i1][0], code.mul(u, rx)), code.mul(v, ry))
     oy = code.add(code.add(X[i1][1], code.mul(u, ry)), code.mul(v, rx))
@@ -237,7 +235,7 @@ def _atan2_unrolled(code, y, x):
 
 
 def _bodies(code, ints, rows, P, V, A):
-    """Centre-of-mass motion and φ, φ̇, φ̈ of every body (fast_batch._bodies)."""
+    """Centre-of-mass motion and φ, φ̇, φ̈ of every body."""
     bars, first = ints["bars"], ints["body_first"]
     n_body = len(first)
     cm = [[[0.0, 0.0] for _ in range(3)] for _ in range(n_body)]
@@ -263,7 +261,7 @@ def _bodies(code, ints, rows, P, V, A):
 
 
 def _solve(code, ints, vals, rhs):
-    """The plan's block elimination (fast_batch._solve) with its constant entries folded; returns λ."""
+    """The plan's block elimination with its constant entries folded; returns λ."""
     i = ints
     lam = [None] * (int(i["blk_cols"].max()) + 1)
     good = "True"
@@ -297,7 +295,7 @@ def _solve(code, ints, vals, rhs):
             good = code.let(f"{good} & (abs({_s(det)}) > tiny * {big})")
             z[j0] = code.let(f"({_s(code.sub(code.mul(x[i0], d), code.mul(b, x[i1])))}) / {_s(det)}")
             z[j1] = code.let(f"({_s(code.sub(code.mul(a, x[i1]), code.mul(c, x[i0])))}) / {_s(det)}")
-        elif len(rest) > 2:  # fast_batch._dense_rest
+        elif len(rest) > 2:  # partial pivoting, the row swaps as selects
             R = [[M.get((r, c), 0.0) for _, c in rest] for r, _ in rest]
             y, ok = _gauss(code, R, [x[r] for r, _ in rest])
             good = code.let(f"{good} & {ok}")
@@ -386,17 +384,17 @@ def _pass2(code, ints, rows, traces: bool):
                 code.put(f"t_vel[c0 + k, t, {i}, {j}] = {_s(V[i][j])}")
     fp, fb = (int(v) for v in ints["foot"])
     xf, yf, vfx = P[fp][0], P[fp][1], V[fp][0]
-    limit = _load(code, fast_batch.LIMIT)
+    limit = _load(code, fast_core.LIMIT)
     st = code.let(f"{yf} <= {limit}")
     w = code.let(f"sel({st}, load, 0.0)")
-    _acc(code, fast_batch.G_CNT, f"{{a}} + sel({st}, 1.0, 0.0)")
-    _acc(code, fast_batch.G_XMIN, f"sel({st}, min({{a}}, {xf}), {{a}})")
-    _acc(code, fast_batch.G_XMAX, f"sel({st}, max({{a}}, {xf}), {{a}})")
+    _acc(code, fast_core.G_CNT, f"{{a}} + sel({st}, 1.0, 0.0)")
+    _acc(code, fast_core.G_XMIN, f"sel({st}, min({{a}}, {xf}), {{a}})")
+    _acc(code, fast_core.G_XMAX, f"sel({st}, max({{a}}, {xf}), {{a}})")
     dy = code.let(f"{yf} - {limit}")
-    _acc(code, fast_batch.G_Y, f"{{a}} + sel({st}, {dy}, 0.0)")
-    _acc(code, fast_batch.G_YY, f"{{a}} + sel({st}, {dy} * {dy}, 0.0)")
-    _acc(code, fast_batch.G_V, f"{{a}} + sel({st}, abs({vfx}), 0.0)")
-    _acc(code, fast_batch.G_VV, f"{{a}} + sel({st}, {vfx} * {vfx}, 0.0)")
+    _acc(code, fast_core.G_Y, f"{{a}} + sel({st}, {dy}, 0.0)")
+    _acc(code, fast_core.G_YY, f"{{a}} + sel({st}, {dy} * {dy}, 0.0)")
+    _acc(code, fast_core.G_V, f"{{a}} + sel({st}, abs({vfx}), 0.0)")
+    _acc(code, fast_core.G_VV, f"{{a}} + sel({st}, {vfx} * {vfx}, 0.0)")
     cm, phi = _bodies(code, ints, rows, P, V, A)
     n_body = len(phi)
     mass = [_load(code, rows["mass"] + b) for b in range(n_body)]
@@ -418,9 +416,9 @@ def _pass2(code, ints, rows, traces: bool):
             vals.append(code.mul(float(-sg), code.sub(P[pt][1], cm[b][0][1])))
         else:
             vals.append(code.mul(float(sg), code.sub(P[pt][0], cm[b][0][0])))
-    code.put(f"tiny = Wf[{fast_batch.TINY * LANES} + k]")
+    code.put(f"tiny = Wf[{fast_core.TINY * LANES} + k]")
     lam = _solve(code, ints, vals, rhs)
-    # forces, torque, energy and the Newton-Euler residual (fast_batch._after_solve)
+    # forces, torque, energy and the Newton-Euler residual
     res = [0.0] * (3 * n_body)
     for e, (r, c, *_rest) in enumerate(ints["nz"]):
         res[r] = code.add(res[r], code.mul(vals[e], lam[c]))
@@ -428,7 +426,7 @@ def _pass2(code, ints, rows, traces: bool):
     for p in range(n_pin):
         f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
         code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
-        _acc(code, fast_batch.FPEAK, f"max({{a}}, {f})")
+        _acc(code, fast_core.FPEAK, f"max({{a}}, {f})")
         _acc(code, FSUM + p, f"{{a}} + sel(good, {f}, 0.0)")
     kin, app, energy = 0.0, 0.0, 0.0
     for b in range(n_body):
@@ -443,16 +441,16 @@ def _pass2(code, ints, rows, traces: bool):
         energy = code.add(energy, code.let(f"grav * {m} * {_s(cm[b][0][1])}"))
         fx, fy = code.sub(res[3 * b], rhs[3 * b]), code.sub(res[3 * b + 1], rhs[3 * b + 1])
         rf = code.let(f"math.sqrt({_s(fx)} * {_s(fx)} + {_s(fy)} * {_s(fy)})")
-        _acc(code, fast_batch.WORST_F, f"max({{a}}, {rf})")
-        _acc(code, fast_batch.WORST_M, f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
-    _acc(code, fast_batch.N_GOOD, "{a} + sel(good, 1.0, 0.0)")
-    _acc(code, fast_batch.N_ILL, "{a} + sel(good, 0.0, 1.0)")
+        _acc(code, fast_core.WORST_F, f"max({{a}}, {rf})")
+        _acc(code, fast_core.WORST_M, f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
+    _acc(code, fast_core.N_GOOD, "{a} + sel(good, 1.0, 0.0)")
+    _acc(code, fast_core.N_ILL, "{a} + sel(good, 0.0, 1.0)")
     tau = code.let(f"-direction * {_s(lam[2 * n_pin])}")
-    _acc(code, fast_batch.T_PEAK, f"max({{a}}, abs({tau}))")
-    _acc(code, fast_batch.T_INT, f"{{a}} + {tau}")
+    _acc(code, fast_core.T_PEAK, f"max({{a}}, abs({tau}))")
+    _acc(code, fast_core.T_INT, f"{{a}} + {tau}")
     applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
-    _acc(code, fast_batch.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
+    _acc(code, fast_core.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
     code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
     code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
     code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
@@ -466,7 +464,7 @@ def _pass2(code, ints, rows, traces: bool):
 
 
 def _pin_step(code, ints, rows, prev, now, f_prev, f_now):
-    """fast_batch._wear's update for the angle pair (prev, now) of every pin, on its accumulator rows.
+    """The wear sums' update for the angle pair (prev, now) of every pin, on its accumulator rows.
 
     ``prev(b)``/``now(b)`` give body b's angle at the two angles, ``f_prev(p)``/``f_now(p)`` pin p's force."""
     for p, (_point, a, b) in enumerate(ints["pins"]):
@@ -483,7 +481,7 @@ def _pin_step(code, ints, rows, prev, now, f_prev, f_now):
 
 
 def _pair(code, ints, rows):
-    """One angle pair's update of every pin's wear sums (fast_batch._wear's inner loop), from ring slots Op, Ot."""
+    """One angle pair's update of every pin's wear sums, from ring slots Op, Ot."""
     n_body = len(ints["body_first"])
 
     def slot(name, row):
@@ -493,10 +491,10 @@ def _pair(code, ints, rows):
 
 
 def _outputs(code, ints, rows):
-    """Every pin's summaries of a design that assembles (the end of fast_batch._wear)."""
+    """Every pin's summaries of a design that assembles."""
     code.put("if ok[c0 + k]:")
     inner = _Code(code.indent + "    ", code.prefix + "i")
-    n_good = _load(inner, fast_batch.N_GOOD)
+    n_good = _load(inner, fast_core.N_GOOD)
     for p in range(len(ints["pins"])):
         row = rows["wear"] + 4 * p
         mean = inner.let(f"Wf[{(FSUM + p) * LANES} + k] / {n_good} if {n_good} > 0 else np.nan")
@@ -512,15 +510,15 @@ def _outputs(code, ints, rows):
 
 def _pass1(code, ints, rows, traces: bool):
     """Statements of one crank angle of pass 1: positions, the worst step margin, the foot's height range."""
-    worst = [_load(code, fast_batch.WORST)]
+    worst = [_load(code, fast_core.WORST)]
     margins = [] if traces else None
     P, _, _ = _kinematics(code, ints, rows, False, worst, margins)
     for n, m in enumerate(margins or ()):
         code.put(f"t_marg[c0 + k, t, {n}] = {_s(m)}")
-    code.put(f"Wf[{fast_batch.WORST * LANES} + k] = {worst[0]}")
+    code.put(f"Wf[{fast_core.WORST * LANES} + k] = {worst[0]}")
     yf = P[int(ints["foot"][0])][1]
-    _acc(code, fast_batch.LO, f"min({{a}}, {yf})")
-    _acc(code, fast_batch.HI, f"max({{a}}, {yf})")
+    _acc(code, fast_core.LO, f"min({{a}}, {yf})")
+    _acc(code, fast_core.HI, f"max({{a}}, {yf})")
 
 
 # ------------------------------------------------------------------------------------------------ source
@@ -626,15 +624,16 @@ def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
 '''
 
 TRACE_ARGS = "t_pos, t_vel, t_marg, t_stance, t_force, t_torque, t_energy, t_ill"
-"""The trace arrays that ``kernel_traces`` takes after fast_batch.kernel's arguments (see linkwear.fast.run)."""
+"""The trace arrays that ``kernel_traces`` takes after ``kernel``'s arguments (see linkwear.fast.run)."""
 
 
 def source(ints: dict, lowered: bool = True) -> str:
     """The kernel module's source for a plan's integer tables (every plan is covered).
 
-    The module holds ``kernel`` (summaries; fast_batch.kernel's arguments) and ``kernel_traces`` (the same, with
-    the :data:`TRACE_ARGS` arrays before start and stop). The trace variant runs pass 2 for every chunk, so that
-    designs that do not assemble still get their motion, and writes the per-angle values as it goes."""
+    The module holds ``kernel`` (summaries; the arguments built in :func:`linkwear.fast.run`) and
+    ``kernel_traces`` (the same, with the :data:`TRACE_ARGS` arrays before start and stop). The trace variant
+    runs pass 2 for every chunk, so that designs that do not assemble still get their motion, and writes the
+    per-angle values as it goes."""
     n_pin, n_body, n_bar = len(ints["pins"]), len(ints["body_first"]), len(ints["bars"])
     r_mass, r_inertia, r_bar, n_s = scratch_rows(n_pin, n_body, n_bar)
     n_ground, n_step = len(ints["ground"]), len(ints["step_kind"])
@@ -686,7 +685,7 @@ _KERNELS: dict = {}
 
 
 def batch_kernel(plan):
-    """The generated batch kernel for a plan (same arguments as fast_batch.kernel), or None if not covered."""
+    """The generated batch kernel for a plan (arguments as built in :func:`linkwear.fast.run`), or None."""
     found = module(plan)
     return None if found is None else found.kernel
 
