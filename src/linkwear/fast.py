@@ -298,10 +298,17 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
     -------
     summary : dict of ndarray, per design (see :data:`SUMMARY_SCALARS`, :data:`SUMMARY_PER_PIN`, ``ok``, and
         ``dense``: the designs to evaluate on the dense path instead, see :data:`COND_MARGIN`)
+        and the accumulators of :data:`linkwear.fast_codegen.ACCUMULATORS`: ``transmission_angle_min`` (n_design,)
+        and ``transmission_angle_min_steps`` (n_design, n_circle_step) [rad], ``pv_peak`` and ``pv_mean``
+        (n_design, n_pin) [Pa m/s]
     trace : dict of ndarray or None: ``pos``, ``vel`` (n_design, n_theta, n_point, 2), ``step_margin``,
-        ``stance``, ``pin_force``, ``crank_torque``, ``energy_torque``, ``ill``
+        ``stance``, ``pin_force``, ``crank_torque``, ``energy_torque``, ``ill``, ``transmission_angle``
+        (n_design, n_theta, n_circle_step) [rad], ``pressure_velocity`` (n_design, n_theta, n_pin) [Pa m/s]
     """
+    from . import fast_codegen
+
     plan = make_plan(mech, assembly)
+    acc_layout, trace_layout = fast_codegen.accumulator_layout(plan.ints)
     ground, radius, steps = design_parameters(mech, lengths)
     n_design, n_theta = lengths.shape[0], settings.angles
     n_point, n_pin, n_step = len(mech.points), len(mech.pins), len(mech.steps)
@@ -322,14 +329,17 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
     }
     s = settings
     consts = np.array([s.omega, s.load, s.gravity, s.line_density, s.wear_coefficient, s.pin_radius,
-                       mech.stance_fraction, s.cond_threshold / COND_BAND])  # fmt: skip
+                       mech.stance_fraction, s.cond_threshold / COND_BAND,
+                       getattr(s, "pin_length", 8e-3)])  # fmt: skip
+    acc_out = np.full((n_design, fast_codegen.accumulator_rows(plan.ints)), np.nan)
+    t_acc = np.full(shape_t + (sum(n for _, n, _ in trace_layout.values()),), np.nan)
     i, f = plan.ints, plan.floats
     args = (
         theta, consts, _lanes_last(ground), radius, _lanes_last(steps),
         i["ground"], i["crank"], f["crank"], i["step_kind"], i["step_p"], f["step_sign"], i["bars"], i["body_first"],
         i["pins"], i["foot"], i["nz"], i["blk_ptr"], i["blk_rows"], i["blk_cols"], i["in_ptr"], i["ins"],
         i["off_ptr"], i["offs"], i["pv_ptr"], i["pv"], i["tg_ptr"], i["tg"], i["cl_ptr"], i["cl"], i["rem_ptr"],
-        i["rem"], len(mech.bodies), ok, scal, per_pin, i["zero_ptr"], i["zero"],
+        i["rem"], len(mech.bodies), ok, scal, per_pin, i["zero_ptr"], i["zero"], acc_out,
     )  # fmt: skip
     function = trace_kernel(plan) if traces else batch_kernel(plan)
     if function is None:
@@ -337,14 +347,31 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
                          "the dense path")  # fmt: skip
     if traces:
         args += (tr["pos"], tr["vel"], tr["step_margin"], tr["stance"], tr["pin_force"], tr["crank_torque"],
-                 tr["energy_torque"], tr["ill"])  # fmt: skip
+                 tr["energy_torque"], tr["ill"], t_acc)  # fmt: skip
     _run_threads(function, args, n_design, _what(plan, traces=traces))
     summary = {name: scal[:, n] for n, name in enumerate(SUMMARY_SCALARS)}
     summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})
     summary["ok"] = ok
+    _accumulated(acc_layout, acc_out, summary)
+    if traces:
+        _accumulated(trace_layout, t_acc, tr, totals=False)
     _assembly_edges(mech, lengths, assembly, settings, summary, tr if traces else None)
     summary["dense"] = ok & ((summary["n_ill"] > 0) | near_lockup(lengths, summary["margin"], s.cond_threshold))
     return summary, (tr if traces else None)
+
+
+def _accumulated(layout: dict, kept, out: dict, totals: bool = True):
+    """The accumulators' outputs by name (:func:`linkwear.fast_codegen.accumulator_layout`), and their totals."""
+    from . import fast_codegen
+
+    for name, (first, count, finish) in layout.items():
+        value = kept[..., first:first + count]
+        out[name] = value if finish is None else finish(value)
+    for entry in fast_codegen.ACCUMULATORS if totals else ():
+        if entry.total is not None:
+            name, reduce = entry.total
+            steps = out[entry.reductions[0][0]]
+            out[name] = reduce(steps, axis=-1) if steps.shape[-1] else np.full(steps.shape[:-1], np.nan)
 
 
 def near_lockup(lengths, margin, cond_threshold: float) -> np.ndarray:

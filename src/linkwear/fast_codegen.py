@@ -37,7 +37,12 @@ import os
 import sys
 import tempfile
 import threading
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
 
 from . import fast_batch, fast_core, fast_ir
 from .fast_core import FSUM, LANES, scratch_rows
@@ -423,9 +428,11 @@ def _pass2(code, ints, rows, traces: bool):
     for e, (r, c, *_rest) in enumerate(ints["nz"]):
         res[r] = code.add(res[r], code.mul(vals[e], lam[c]))
     n_pin = len(ints["pins"])
+    forces = []
     for p in range(n_pin):
         f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
         code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
+        forces.append(f)
         _acc(code, fast_core.FPEAK, f"max({{a}}, {f})")
         _acc(code, FSUM + p, f"{{a}} + sel(good, {f}, 0.0)")
     kin, app, energy = 0.0, 0.0, 0.0
@@ -451,6 +458,7 @@ def _pass2(code, ints, rows, traces: bool):
     applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
     _acc(code, fast_core.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
+    acc_lines = _accumulate(code, Angle(ints, rows, P, phi, forces), rows["acc"], traces)
     code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
     code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
     code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
@@ -460,6 +468,7 @@ def _pass2(code, ints, rows, traces: bool):
                  "t_ill[c0 + k, t] = not good"]
         for p in range(n_pin):
             lines += [f"t_force[c0 + k, t, {p}, {j}] = -{_s(lam[2 * p + j])}" for j in range(2)]
+        lines += acc_lines
         code.lines += [code.indent + "    " + line for line in lines]
 
 
@@ -505,6 +514,7 @@ def _outputs(code, ints, rows):
         inner.put(f"per_pin[c0 + k, 3, {p}] = Wf[{(row + 3) * LANES} + k]")
         inner.put(f"per_pin[c0 + k, 4, {p}] = wear_k * {mean} * {rotation} * r_pin")
         inner.put(f"per_pin[c0 + k, 5, {p}] = wear_k * r_pin * Wf[{(row + 2) * LANES} + k]")
+    _accumulator_outputs(inner, ints, rows["acc"], n_good)
     code.lines += inner.lines
 
 
@@ -519,6 +529,124 @@ def _pass1(code, ints, rows, traces: bool):
     yf = P[int(ints["foot"][0])][1]
     _acc(code, fast_core.LO, f"min({{a}}, {yf})")
     _acc(code, fast_core.HI, f"max({{a}}, {yf})")
+
+
+# ------------------------------------------------------------------------------ per-angle accumulators
+class Angle(NamedTuple):
+    """What an accumulator's per-angle value is built from, at one crank angle of pass 2 (names or constants)."""
+
+    ints: dict  # the plan's integer tables
+    rows: dict  # the scratch rows of :func:`source`
+    P: list  # every point's position (x, y)
+    phi: list  # every body's (φ, φ̇, φ̈)
+    force: list  # every pin's force magnitude |F| [N]
+
+
+@dataclass(frozen=True)
+class Accumulator:
+    """One per-angle quantity of the generated kernels, what is kept of it over the cycle, and its reference.
+
+    ``value(code, at, i)`` writes the statements of its value for item i (a circle step's index, or a pin) at
+    one angle (:class:`Angle`) and returns its name. Each of ``reductions`` is ``(summary name, how)``: ``"max"``
+    over every angle (the value is >= 0: it starts at 0) or ``"mean_good"``, the sum over the good
+    (not ill-conditioned) angles divided by their number, as the mean pin force. ``finish`` (numpy, in
+    :func:`linkwear.fast.run`) maps the kept values and the trace to the quantity; ``total`` is ``(name, numpy
+    reduction)`` over the items of the first reduction, per design. ``trace`` names the per-angle trace
+    (n_design, n_theta, n_item), written by the trace kernel. ``reference`` is the numpy function it agrees with.
+    """
+
+    scope: str  # "circle" (every circle step) or "pin"
+    value: Callable
+    reductions: tuple
+    trace: str | None
+    reference: str
+    finish: Callable | None = None
+    total: tuple | None = None
+
+
+def _cos_transmission(code, at, n):
+    """|cos μ| of circle step n: cos μ = (X - P1)·(X - P2) / (r1 r2), X the placed point, P1, P2 its parents."""
+    i1, i2, o = (int(v) for v in at.ints["step_p"][n])
+    r1, r2 = _load(code, at.rows["steps"] + 2 * n), _load(code, at.rows["steps"] + 2 * n + 1)
+    (x, y), (x1, y1), (x2, y2) = at.P[o], at.P[i1], at.P[i2]
+    ax, ay, bx, by = code.sub(x, x1), code.sub(y, y1), code.sub(x, x2), code.sub(y, y2)
+    return code.let(f"abs(({_s(ax)} * {_s(bx)} + {_s(ay)} * {_s(by)}) / ({r1} * {r2}))")
+
+
+def _pressure_velocity(code, at, p):
+    """p·v of pin p: |F| / (2 r_pin L_pin) times r_pin |Δφ̇|, Δφ̇ = φ̇ of its first body minus its second's."""
+    _point, a, b = (int(v) for v in at.ints["pins"][p])
+    rate = code.sub(at.phi[a][1] if a >= 0 else 0.0, at.phi[b][1] if b >= 0 else 0.0)
+    return code.let(f"{at.force[p]} / (2.0 * r_pin * pin_len) * (r_pin * abs({_s(rate)}))")
+
+
+def _folded(cos_mu):
+    return np.arccos(np.minimum(cos_mu, 1.0))  # arccos falls: the largest |cos μ| is the smallest angle
+
+
+ACCUMULATORS = (
+    Accumulator("circle", _cos_transmission, (("transmission_angle_min_steps", "max"),), "transmission_angle",
+                "linkwear.kinematics.transmission_angle", finish=_folded, total=("transmission_angle_min", np.min)),
+    Accumulator("pin", _pressure_velocity, (("pv_peak", "max"), ("pv_mean", "mean_good")), "pressure_velocity",
+                "linkwear.wear.pressure_velocity"),
+)  # fmt: skip
+"""The per-angle accumulators of the generated kernels: adding a gait metric or a wear form to the fast path is
+an entry here (its value at one angle, what is kept), beside its reference function."""
+
+
+def _items(ints, scope: str) -> list:
+    if scope == "circle":
+        return [n for n, kind in enumerate(ints["step_kind"]) if kind == 0]
+    return list(range(len(ints["pins"])))
+
+
+def accumulator_layout(ints) -> tuple[dict, dict]:
+    """Where the accumulators' outputs sit: {summary name: (first column, count, finish)} in ``acc_out``, and
+    {trace name: (first column, count, finish)} in ``t_acc``; the columns of the summaries are the order of the
+    scratch rows after the wear sums."""
+    summaries, traces, col, t_col = {}, {}, 0, 0
+    for entry in ACCUMULATORS:
+        n_item = len(_items(ints, entry.scope))
+        for name, _how in entry.reductions:
+            summaries[name] = (col, n_item, entry.finish)
+            col += n_item
+        if entry.trace:
+            traces[entry.trace] = (t_col, n_item, entry.finish)
+            t_col += n_item
+    return summaries, traces
+
+
+def _accumulate(code, at, first_row: int, traces: bool) -> list:
+    """Statements of every accumulator at one angle of pass 2; returns the trace-writing lines."""
+    row, t_col, lines = first_row, 0, []
+    for entry in ACCUMULATORS:
+        values = [entry.value(code, at, i) for i in _items(at.ints, entry.scope)]
+        for _name, how in entry.reductions:
+            for v in values:
+                _acc(code, row, f"max({{a}}, {v})" if how == "max" else f"{{a}} + sel(good, {v}, 0.0)")
+                row += 1
+        if entry.trace and traces:
+            lines += [f"t_acc[c0 + k, t, {t_col + j}] = {v}" for j, v in enumerate(values)]
+            t_col += len(values)
+    return lines
+
+
+def _accumulator_outputs(inner, ints, first_row: int, n_good: str):
+    """Every accumulator's kept values of a design that assembles, into its ``acc_out`` columns."""
+    row = first_row
+    for entry in ACCUMULATORS:
+        for _name, how in entry.reductions:
+            for _i in _items(ints, entry.scope):
+                kept = f"Wf[{row * LANES} + k]"
+                if how == "mean_good":
+                    kept = f"{kept} / {n_good} if {n_good} > 0 else np.nan"
+                inner.put(f"acc_out[c0 + k, {row - first_row}] = {kept}")
+                row += 1
+
+
+def accumulator_rows(ints) -> int:
+    """The number of scratch rows (and ``acc_out`` columns) of the accumulators."""
+    return sum(len(_items(ints, e.scope)) * len(e.reductions) for e in ACCUMULATORS)
 
 
 # ------------------------------------------------------------------------------------------------ source
@@ -575,9 +703,9 @@ _FUNCTION = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first, pins, foot,
            nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg, cl_ptr, cl,
-           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, {trace_args}start, stop):
+           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, acc_out, {trace_args}start, stop):
     n_t = theta.shape[0]
-    omega, load, grav, wear_k, r_pin = consts[0], consts[1], consts[2], consts[4], consts[5]
+    omega, load, grav, wear_k, r_pin, pin_len = consts[0], consts[1], consts[2], consts[4], consts[5], consts[8]
     direction, phase = crank_f[0], crank_f[1]
 {signs}
     CS, SN = np.empty(n_t), np.empty(n_t)
@@ -623,7 +751,7 @@ def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
         _summaries(c0, nk, n_t, consts, ok, scal, S, O3[:, 0], O3[:, 1], O3[:, 2])
 '''
 
-TRACE_ARGS = "t_pos, t_vel, t_marg, t_stance, t_force, t_torque, t_energy, t_ill"
+TRACE_ARGS = "t_pos, t_vel, t_marg, t_stance, t_force, t_torque, t_energy, t_ill, t_acc"
 """The trace arrays that ``kernel_traces`` takes after ``kernel``'s arguments (see linkwear.fast.run)."""
 
 
@@ -641,7 +769,8 @@ def source(ints: dict, lowered: bool = True) -> str:
     rows["radius"] = rows["ground"] + 2 * n_ground
     rows["steps"] = rows["radius"] + 1
     rows["wear"] = rows["steps"] + 2 * n_step  # per pin: rotation, net rotation, ∮ F |dφ|, peak force
-    n_rows = rows["wear"] + 4 * n_pin
+    rows["acc"] = rows["wear"] + 4 * n_pin  # the accumulators' kept values (:data:`ACCUMULATORS`)
+    n_rows = rows["acc"] + accumulator_rows(ints)
     copy = _Code(" " * 12)
     for g in range(n_ground):
         for j in range(2):
