@@ -182,3 +182,43 @@ def test_kernel_files_are_utf8_whatever_the_locale(tmp_path):
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "'\\u03c6'"
     assert [p.suffix for p in tmp_path.iterdir() if p.is_file()] == [".py"]
+
+
+def _reference_accumulators(mech, lengths, mode, s):
+    """Transmission angle and p·v of the dense reference (kinematics, dynamics.body_motion, dense pin forces)."""
+    from linkwear import dynamics, fast, kinematics, wear
+
+    kin = kinematics.solve(mech, lengths, mode, kinematics.crank_angles(s.angles), s.omega)
+    motion = dynamics.body_motion(mech, kin, dynamics.mass_properties(mech, kin.pos[:, 0], s.line_density))
+    dense = evaluate(mech, lengths, assembly=mode, settings=Settings(method="dense", angles=s.angles))
+    rate = np.stack([(motion.phi_vel[:, :, a] if a >= 0 else 0.0) - (motion.phi_vel[:, :, b] if b >= 0 else 0.0)
+                     for _, a, b in fast.make_plan(mech, mode).ints["pins"]], axis=-1)  # fmt: skip
+    pv = wear.pressure_velocity(np.linalg.norm(dense.pin_force, axis=-1), rate, s.pin_radius, 8e-3)
+    good = ~dense.ill[..., None]
+    return kinematics.transmission_angle(mech, lengths, kin.pos), pv, good
+
+
+@pytest.mark.parametrize("name,mode", [("jansen", "paper"), ("jansen", "strandbeest"), ("klann", "spider"),
+                                       ("strider", "strider"), ("fourbar", "walker")])  # fmt: skip
+def test_transmission_angle_and_pv_match_the_reference(name, mode):
+    from linkwear import fast
+
+    mech, lengths = _designs(name, n=40, spread=0.03, seed=7)
+    s = Settings(method="fast", angles=91)
+    summary, trace = fast.run(mech, lengths, mode, s, traces=True)
+    batch, _ = fast.run(mech, lengths, mode, s, traces=False)
+    ok = summary["ok"] & ~summary["dense"]
+    assert ok.sum() > 20
+    angle, pv, good = _reference_accumulators(mech, lengths[ok], mode, s)
+    n_circle = sum(step.kind == "circle" for step in mech.steps)
+    assert trace["transmission_angle"].shape == (40, 91, n_circle) and summary["pv_peak"].shape == (40, len(mech.pins))
+    _agree(trace["transmission_angle"][ok], angle, "transmission_angle trace")
+    _agree(trace["pressure_velocity"][ok], pv, "pressure_velocity trace")
+    for got in (summary, batch):
+        _agree(got["transmission_angle_min_steps"][ok], angle.min(axis=1), "transmission_angle_min_steps")
+        _agree(got["transmission_angle_min"][ok], angle.min(axis=(1, 2)), "transmission_angle_min")
+        _agree(got["pv_peak"][ok], pv.max(axis=1), "pv_peak")
+        _agree(got["pv_mean"][ok], (pv * good).sum(axis=1) / good.sum(axis=1), "pv_mean")
+    for key in ("transmission_angle_min_steps", "pv_peak", "pv_mean", "wear_exact", "margin"):
+        assert np.array_equal(summary[key], batch[key], equal_nan=True), key
+    assert np.isnan(summary["pv_peak"][~summary["ok"]]).all()

@@ -198,6 +198,7 @@ def transmission_angle(mechanism: Mechanism, lengths, pos) -> np.ndarray:
     μ is the angle at the placed point X between its two links to the parents P1 and P2: cos μ = (X - P1)·(X - P2)
     / (r1 r2), with r1, r2 the links' lengths. A link pair transmits force worst where μ nears 0 or π (a dead
     point, where the margin nears 0), so the angle reported is min(μ, π - μ) = arccos |cos μ|.
+    Fast twin: the ``transmission_angle`` entry of :data:`linkwear.fast_codegen.ACCUMULATORS`.
 
     Parameters
     ----------

@@ -65,6 +65,8 @@ def pressure_velocity(force_mag, relative_rate, pin_radius, pin_length):
     """The bearing's p·v at every angle: p = |F| / (2 r_pin L_pin) on the projected area, v = r_pin |Δφ̇| [Pa m/s].
 
     So p·v = |F| |Δφ̇| / (2 L_pin): the figure a bushing's PV limit is quoted for (in MPa m/s by makers).
+    Fast twin: the ``pressure_velocity`` entry of :data:`linkwear.fast_codegen.ACCUMULATORS` (``pv_peak``,
+    ``pv_mean``).
 
     Parameters
     ----------
