@@ -222,3 +222,37 @@ def test_transmission_angle_and_pv_match_the_reference(name, mode):
     for key in ("transmission_angle_min_steps", "pv_peak", "pv_mean", "wear_exact", "margin"):
         assert np.array_equal(summary[key], batch[key], equal_nan=True), key
     assert np.isnan(summary["pv_peak"][~summary["ok"]]).all()
+
+
+FOOT_LOAD_FIELDS = SUMMARY + ("energy_check", "newton_euler_residual", "pin_force", "crank_torque", "energy_torque")
+
+
+@pytest.mark.parametrize("name,mode", [("jansen", "strandbeest"), ("klann", "spider")])
+def test_a_per_angle_foot_load(name, mode):
+    from linkwear.errors import InvalidInputError
+
+    mech, lengths = _designs(name, n=30, spread=0.03, seed=2)
+    s, d = Settings(method="fast", angles=91), Settings(method="dense", angles=91)
+    default = {m: evaluate(mech, lengths, assembly=mode, settings=x) for m, x in (("fast", s), ("dense", d))}
+    same = default["dense"].stance * s.load  # the stance-switched constant, given as a profile: the same bits
+    for method, x in (("fast", s), ("dense", d)):
+        got = evaluate(mech, lengths, assembly=mode, settings=x, foot_load=same)
+        for field in FOOT_LOAD_FIELDS:
+            a, b = np.asarray(getattr(got, field), float), np.asarray(getattr(default[method], field), float)
+            assert np.array_equal(a, b, equal_nan=True), f"{method} {field}"
+    theta = np.linspace(0.0, 2.0 * np.pi, 91, endpoint=False)
+    profile = s.load * (0.6 + 0.4 * np.sin(theta)[None, :] ** 2) * (1.0 + 0.1 * np.arange(30)[:, None] / 30)
+    fast = evaluate(mech, lengths, assembly=mode, settings=s, foot_load=profile)
+    dense = evaluate(mech, lengths, assembly=mode, settings=d, foot_load=profile)
+    assert np.array_equal(fast.assembles, dense.assembles) and fast.assembles.any()
+    for field in SUMMARY + TRACES:  # (the checks are rounding-level on both paths: bounded below)
+        _agree(getattr(fast, field), getattr(dense, field), f"profile {field}")
+    assert not np.allclose(fast.crank_torque_peak[ok := fast.assembles], default["fast"].crank_torque_peak[ok])
+    assert np.array_equal(fast.duty, default["fast"].duty, equal_nan=True)  # the gait keeps the stance
+    ok = fast.assembles
+    assert np.all(fast.energy_check[ok] < 1e-9) and np.all(fast.newton_euler_residual[ok] < 1e-9)
+    for bad in (profile[:, :90], np.where(theta < 1.0, np.nan, profile), -profile, "heavy"):
+        for x in (s, d):
+            with pytest.raises(InvalidInputError, match="'foot_load'") as error:
+                evaluate(mech, lengths, assembly=mode, settings=x, foot_load=bad)
+            assert "\n" not in str(error.value) and error.value.parameter == "foot_load"

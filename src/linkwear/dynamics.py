@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import validate
 from .kinematics import Kinematics, periodic_derivatives
 from .mechanism import Mechanism
 
@@ -113,8 +114,33 @@ def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def applied_forces(mechanism, motion, props, foot_pos, stance, load, gravity):
-    """Generalised applied forces Q: gravity on every body and the stance load W at the foot point.
+def check_foot_load(foot_load, n_design: int, n_theta: int):
+    """A caller's per-angle foot load as a contiguous float array (n_design, n_theta) [N, upward], or None.
+
+    Refused in one line (:mod:`linkwear.validate`): another shape, or a value that is not finite and >= 0."""
+    if foot_load is None:
+        return None
+    try:
+        array = np.asarray(foot_load, dtype=float)
+    except (TypeError, ValueError):
+        validate.fail("foot_load", "an array of numbers [N]", foot_load, kind="argument")
+    if array.shape != (n_design, n_theta):
+        validate.fail("foot_load", f"an array of shape ({n_design}, {n_theta}) [N] (designs x crank angles)",
+                      f"shape {array.shape}", kind="argument")  # fmt: skip
+    if not (np.isfinite(array).all() and (array >= 0.0).all()):
+        bad = array[~(np.isfinite(array) & (array >= 0.0))].flat[0]
+        validate.fail("foot_load", "finite and >= 0 at every design and angle [N]", float(bad), kind="argument")
+    return np.ascontiguousarray(array)
+
+
+def foot_force(stance, load, foot_load=None):
+    """The upward force on the foot at every angle, W (n_design, n_theta) [N]: ``load`` during stance (the
+    default), or the caller's per-angle ``foot_load`` (:func:`check_foot_load`), whatever the stance."""
+    return load * stance if foot_load is None else foot_load
+
+
+def applied_forces(mechanism, motion, props, foot_pos, stance, load, gravity, foot_load=None):
+    """Generalised applied forces Q: gravity on every body and the foot load W at the foot point.
 
     Parameters
     ----------
@@ -122,6 +148,8 @@ def applied_forces(mechanism, motion, props, foot_pos, stance, load, gravity):
     stance : ndarray, shape (n_design, n_theta) bool
     load : float [N], the upward force at the foot during stance
     gravity : float [m/s^2], acting in -y
+    foot_load : ndarray, shape (n_design, n_theta) [N] or None: the upward force at the foot at every angle,
+        instead of ``load`` during stance (:func:`foot_force`)
 
     Returns
     -------
@@ -131,7 +159,7 @@ def applied_forces(mechanism, motion, props, foot_pos, stance, load, gravity):
     q = np.zeros((n_design, n_theta, n_body, 3))
     q[..., 1] = -props.mass[:, None, :] * gravity
     foot = mechanism.body_index(mechanism.foot_body)
-    w = load * stance
+    w = foot_force(stance, load, foot_load)
     q[:, :, foot, 1] += w
     q[:, :, foot, 2] += (foot_pos[..., 0] - motion.cm[:, :, foot, 0]) * w
     return q
@@ -242,12 +270,12 @@ def energy_torque(motion: BodyMotion, props: MassProperties, q_applied, omega: f
     return power / omega
 
 
-def power_balance_residual(motion, props, q_applied, torque, foot_vel, stance, load, gravity, omega):
+def power_balance_residual(motion, props, q_applied, torque, foot_vel, stance, load, gravity, omega, foot_load=None):
     """Largest |τ ω - (dE/dt - P_W)| over the cycle, relative to the peak |τ ω|, shape (n_design,).
 
     dE/dt is the periodic central difference of the mechanical energy E = T + V (kinetic plus gravitational),
-    and P_W = W v_y,F the stance load's power. Independent of the exact accelerations, so it checks them;
-    its size is the O(Δθ²) error of the differences.
+    and P_W = W v_y,F the foot load's power (W from :func:`foot_force`). Independent of the exact accelerations,
+    so it checks them; its size is the O(Δθ²) error of the differences.
     """
     qd = _velocities(motion)
     inertia = np.concatenate(
@@ -257,12 +285,13 @@ def power_balance_residual(motion, props, q_applied, torque, foot_vel, stance, l
     energy = energy + gravity * np.sum(props.mass[:, None, :] * motion.cm[..., 1], axis=-1)
     theta_step = 2.0 * np.pi / energy.shape[1]
     rate, _ = periodic_derivatives(energy, theta_step, omega, axis=1)
-    load_power = load * stance * foot_vel[..., 1]
+    load_power = foot_force(stance, load, foot_load) * foot_vel[..., 1]
     drive = torque * omega
     return np.max(np.abs(drive - (rate - load_power)), axis=1) / np.max(np.abs(drive), axis=1)
 
 
-def newton_euler_residual(mechanism, kin, motion, props, reactions, foot_pos, stance, load, gravity):
+def newton_euler_residual(mechanism, kin, motion, props, reactions, foot_pos, stance, load, gravity,
+                          foot_load=None):
     """Largest imbalance of force or moment on any body, relative to the peak pin force, shape (n_design,).
 
     Rebuilds each body's free-body diagram from the pin forces (equal and opposite on the two bodies a pin
@@ -282,8 +311,13 @@ def newton_euler_residual(mechanism, kin, motion, props, reactions, foot_pos, st
                 force[:, :, b] += f
                 moment[:, :, b] += _cross(point - motion.cm[:, :, b], f)
     foot = mechanism.body_index(mechanism.foot_body)
-    force[:, :, foot, 1] += load * stance
-    moment[:, :, foot] += (foot_pos[..., 0] - motion.cm[:, :, foot, 0]) * load * stance
+    arm = foot_pos[..., 0] - motion.cm[:, :, foot, 0]
+    if foot_load is None:  # (the default's own order of operations, so its bits stay as they were)
+        force[:, :, foot, 1] += load * stance
+        moment[:, :, foot] += arm * load * stance
+    else:
+        force[:, :, foot, 1] += foot_load
+        moment[:, :, foot] += arm * foot_load
     moment[:, :, mechanism.crank_body] += mechanism.crank.direction * reactions.crank_torque
     force -= props.mass[:, None, :, None] * motion.cm_acc
     moment -= props.inertia[:, None, :] * motion.phi_acc

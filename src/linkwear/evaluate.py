@@ -387,7 +387,7 @@ def evaluate(
     assembly: str | None = None,
     settings: Settings | None = None,
     strict: bool = False,
-    traces: bool = True,
+    traces: bool = True, foot_load=None,
 ) -> Evaluation:
     """Evaluate a batch of designs of one mechanism: gait, pin forces, crank torque and wear.
 
@@ -407,6 +407,7 @@ def evaluate(
     traces : bool
         Keep the per-angle arrays (positions, pin forces, torques, ...). Studies that need only the per-design
         results pass False, which saves memory and time.
+    foot_load : ndarray (n_design, n_theta) [N, upward], optional: the foot's force at every angle (dynamics.foot_force)
 
     Returns
     -------
@@ -430,7 +431,8 @@ def evaluate(
     method = method_as_run(mech, settings.method, lengths.shape[0], settings.angles)
     check_memory(mech, mode, lengths.shape[0], settings.angles, method, traces,
                  "evaluate fewer designs or angles at once" + (", or pass traces=False" if traces else ""))  # fmt: skip
-    results = (_fast if method == "fast" else _dense)(mech, lengths, mode, settings, traces)
+    foot_load = dynamics.check_foot_load(foot_load, lengths.shape[0], settings.angles)
+    results = (_fast if method == "fast" else _dense)(mech, lengths, mode, settings, traces, foot_load)
     if strict and not results["assembles"].all():
         bad = int(np.argmin(results["assembles"]))
         report = _failure(mech, lengths[bad], mode, theta, settings.omega)
@@ -573,7 +575,7 @@ def _failure_message(mech, mode, report) -> str:
     )
 
 
-def _dense(mech, lengths, mode, settings, traces) -> dict:
+def _dense(mech, lengths, mode, settings, traces, foot_load=None) -> dict:
     """The reference path: numpy kinematics and one dense solve per angle; NaN (or False) where not assembled."""
     theta = kinematics.crank_angles(settings.angles)
     kin = kinematics.solve(mech, lengths, mode, theta, settings.omega)
@@ -582,7 +584,8 @@ def _dense(mech, lengths, mode, settings, traces) -> dict:
                                                              kin.step_margin)  # fmt: skip
     ok &= ~between
     sub = kinematics.Kinematics(kin.theta, kin.omega, kin.pos[ok], kin.vel[ok], kin.acc[ok], kin.step_margin[ok])
-    values = _physics_assembled(mech, sub, settings) if ok.any() else None
+    sub_load = None if foot_load is None else foot_load[ok]
+    values = _physics_assembled(mech, sub, settings, sub_load) if ok.any() else None
     n_design, n_theta, n_pin = ok.size, theta.size, len(mech.pins)
     shapes = {
         "stance": (n_theta,), "pin_force": (n_theta, n_pin, 2), "crank_torque": (n_theta,),
@@ -613,7 +616,7 @@ _DENSE_FIELDS = (
 )  # fmt: skip
 
 
-def _fast(mech, lengths, mode, settings, traces) -> dict:
+def _fast(mech, lengths, mode, settings, traces, foot_load=None) -> dict:
     """The fast path (:mod:`linkwear.fast`); designs with an ill-conditioned angle, or near a lock-up where the
     fast path's pivot test is not conclusive (:data:`linkwear.fast.COND_MARGIN`), are redone densely."""
     from . import fast  # imported here: loading numba costs about a second
@@ -621,8 +624,8 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
     if traces and not fast.traces_available(mech, mode):
         check_memory(mech, mode, lengths.shape[0], settings.angles, "dense", traces,
                      "evaluate fewer designs or angles at once, or pass traces=False")  # fmt: skip
-        return _dense(mech, lengths, mode, settings, traces)  # the same traces, from the reference
-    summary, trace = fast.run(mech, lengths, mode, settings, traces=traces)
+        return _dense(mech, lengths, mode, settings, traces, foot_load)  # the same traces, from the reference
+    summary, trace = fast.run(mech, lengths, mode, settings, traces=traces, foot_load=foot_load)
     ok = summary["ok"]
     out = {name: summary[key] for key, name in quantities.contract_names("fast").items()}  # fast's names -> ours
     out["cond_max"] = np.full(ok.size, np.nan)
@@ -635,7 +638,7 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
     if redo.size:
         check_memory(mech, mode, redo.size, settings.angles, "dense", traces,
                      "evaluate fewer designs at once" + (", or pass traces=False" if traces else ""))  # fmt: skip
-        dense = _dense(mech, lengths[redo], mode, settings, traces)
+        dense = _dense(mech, lengths[redo], mode, settings, traces, None if foot_load is None else foot_load[redo])
         for name, value in dense.items():
             out[name][redo] = value
     if ok.any():
@@ -643,7 +646,7 @@ def _fast(mech, lengths, mode, settings, traces) -> dict:
     return out
 
 
-def _physics_assembled(mech, kin, settings) -> dict:
+def _physics_assembled(mech, kin, settings, foot_load=None) -> dict:
     s = settings
     foot = mech.point_index(mech.foot_point)
     foot_pos, foot_vel = kin.pos[:, :, foot], kin.vel[:, :, foot]
@@ -651,7 +654,7 @@ def _physics_assembled(mech, kin, settings) -> dict:
     props = dynamics.mass_properties(mech, kin.pos[:, 0], s.line_density)
     _check_rigid(mech, kin)
     motion = dynamics.body_motion(mech, kin, props)
-    q_applied = dynamics.applied_forces(mech, motion, props, foot_pos, in_stance, s.load, s.gravity)
+    q_applied = dynamics.applied_forces(mech, motion, props, foot_pos, in_stance, s.load, s.gravity, foot_load)
     reactions = dynamics.solve_dense(mech, kin, motion, props, q_applied, cond_threshold=s.cond_threshold)
     energy = dynamics.energy_torque(motion, props, q_applied, s.omega)
     steps = wear.rotation_steps(_relative_angles(mech, motion))
@@ -680,10 +683,11 @@ def _physics_assembled(mech, kin, settings) -> dict:
         "wear_mean": wear.wear_mean_force(mean_force, rotation, s.wear_coefficient, s.pin_radius),
         "wear_exact": wear.wear_exact(force_mag, steps, s.wear_coefficient, s.pin_radius),
         "power_residual": dynamics.power_balance_residual(
-            motion, props, q_applied, reactions.crank_torque, foot_vel, in_stance, s.load, s.gravity, s.omega
+            motion, props, q_applied, reactions.crank_torque, foot_vel, in_stance, s.load, s.gravity, s.omega,
+            foot_load,
         ),
         "newton_euler_residual": dynamics.newton_euler_residual(
-            mech, kin, motion, props, reactions, foot_pos, in_stance, s.load, s.gravity
+            mech, kin, motion, props, reactions, foot_pos, in_stance, s.load, s.gravity, foot_load
         ),
         **_torque_summary(reactions.crank_torque, energy),
         "cond_max": np.max(reactions.cond, axis=1),

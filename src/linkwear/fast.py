@@ -291,16 +291,18 @@ def design_parameters(mech: Mechanism, lengths: np.ndarray):
 
 
 # --------------------------------------------------------------------------------------------- the kernel
-def run(mech, lengths, assembly, settings, *, traces: bool):
+def run(mech, lengths, assembly, settings, *, traces: bool, foot_load=None):
     """Evaluate a batch on the fast path.
+
+    ``foot_load`` (n_design, n_theta) [N, upward]: the foot's force at every angle instead of ``settings.load``
+    in stance (:func:`linkwear.dynamics.foot_force`); the gait metrics keep the stance.
 
     Returns
     -------
     summary : dict of ndarray, per design (see :data:`SUMMARY_SCALARS`, :data:`SUMMARY_PER_PIN`, ``ok``, and
         ``dense``: the designs to evaluate on the dense path instead, see :data:`COND_MARGIN`)
-        and the accumulators of :data:`linkwear.fast_codegen.ACCUMULATORS`: ``transmission_angle_min`` (n_design,)
-        and ``transmission_angle_min_steps`` (n_design, n_circle_step) [rad], ``pv_peak`` and ``pv_mean``
-        (n_design, n_pin) [Pa m/s]
+        and :data:`linkwear.fast_codegen.ACCUMULATORS`' ``transmission_angle_min`` (n_design,), ``_steps``
+        (n_design, n_circle_step) [rad], ``pv_peak`` and ``pv_mean`` (n_design, n_pin) [Pa m/s]
     trace : dict of ndarray or None: ``pos``, ``vel`` (n_design, n_theta, n_point, 2), ``step_margin``,
         ``stance``, ``pin_force``, ``crank_torque``, ``energy_torque``, ``ill``, ``transmission_angle``
         (n_design, n_theta, n_circle_step) [rad], ``pressure_velocity`` (n_design, n_theta, n_pin) [Pa m/s]
@@ -317,20 +319,10 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
     per_pin = np.full((n_design, len(SUMMARY_PER_PIN), n_pin), np.nan)
     ok = np.zeros(n_design, dtype=np.bool_)
     shape_t = (n_design, n_theta) if traces else (0, n_theta)
-    tr = {
-        "pos": np.full(shape_t + (n_point, 2), np.nan),
-        "vel": np.full(shape_t + (n_point, 2), np.nan),
-        "step_margin": np.full(shape_t + (n_step,), np.nan),
-        "stance": np.zeros(shape_t, dtype=np.bool_),
-        "pin_force": np.full(shape_t + (n_pin, 2), np.nan),
-        "crank_torque": np.full(shape_t, np.nan),
-        "energy_torque": np.full(shape_t, np.nan),
-        "ill": np.zeros(shape_t, dtype=np.bool_),
-    }
+    tr = _trace_arrays(shape_t, n_point, n_step, n_pin)
     s = settings
     consts = np.array([s.omega, s.load, s.gravity, s.line_density, s.wear_coefficient, s.pin_radius,
-                       mech.stance_fraction, s.cond_threshold / COND_BAND,
-                       getattr(s, "pin_length", 8e-3)])  # fmt: skip
+                       mech.stance_fraction, s.cond_threshold / COND_BAND, getattr(s, "pin_length", 8e-3)])  # fmt: skip
     acc_out = np.full((n_design, fast_codegen.accumulator_rows(plan.ints)), np.nan)
     t_acc = np.full(shape_t + (sum(n for _, n, _ in trace_layout.values()),), np.nan)
     i, f = plan.ints, plan.floats
@@ -340,6 +332,7 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
         i["pins"], i["foot"], i["nz"], i["blk_ptr"], i["blk_rows"], i["blk_cols"], i["in_ptr"], i["ins"],
         i["off_ptr"], i["offs"], i["pv_ptr"], i["pv"], i["tg_ptr"], i["tg"], i["cl_ptr"], i["cl"], i["rem_ptr"],
         i["rem"], len(mech.bodies), ok, scal, per_pin, i["zero_ptr"], i["zero"], acc_out,
+        *_foot_load_args(foot_load, n_design, n_theta, s.load),
     )  # fmt: skip
     function = trace_kernel(plan) if traces else batch_kernel(plan)
     if function is None:
@@ -358,6 +351,32 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
     _assembly_edges(mech, lengths, assembly, settings, summary, tr if traces else None)
     summary["dense"] = ok & ((summary["n_ill"] > 0) | near_lockup(lengths, summary["margin"], s.cond_threshold))
     return summary, (tr if traces else None)
+
+
+def _trace_arrays(shape_t, n_point: int, n_step: int, n_pin: int) -> dict:
+    """The trace arrays the trace kernel fills (empty along the designs without traces)."""
+    return {
+        "pos": np.full(shape_t + (n_point, 2), np.nan),
+        "vel": np.full(shape_t + (n_point, 2), np.nan),
+        "step_margin": np.full(shape_t + (n_step,), np.nan),
+        "stance": np.zeros(shape_t, dtype=np.bool_),
+        "pin_force": np.full(shape_t + (n_pin, 2), np.nan),
+        "crank_torque": np.full(shape_t, np.nan),
+        "energy_torque": np.full(shape_t, np.nan),
+        "ill": np.zeros(shape_t, dtype=np.bool_),
+    }
+
+
+def _foot_load_args(foot_load, n_design: int, n_theta: int, load: float) -> tuple:
+    """The kernel's foot-load arguments (fl_on, fl_off, fl_d): the force during stance and otherwise, per design
+    (fl_d = 1) or shared by all (fl_d = 0), at every angle. By default ``load`` and 0: the stance-switched
+    constant; a caller's profile (checked by :func:`linkwear.dynamics.check_foot_load`) is both."""
+    from . import dynamics
+
+    profile = dynamics.check_foot_load(foot_load, n_design, n_theta)
+    if profile is None:
+        return np.full((1, n_theta), float(load)), np.zeros((1, n_theta)), 0
+    return profile, profile, 1
 
 
 def _accumulated(layout: dict, kept, out: dict, totals: bool = True):

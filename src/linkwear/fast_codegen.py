@@ -391,7 +391,9 @@ def _pass2(code, ints, rows, traces: bool):
     xf, yf, vfx = P[fp][0], P[fp][1], V[fp][0]
     limit = _load(code, fast_core.LIMIT)
     st = code.let(f"{yf} <= {limit}")
-    w = code.let(f"sel({st}, load, 0.0)")
+    # the foot load: fl_on during stance, fl_off otherwise, per design (fl_d = 1) or shared (fl_d = 0) and per
+    # angle: load and 0 by default (the stance-switched constant), a caller's profile in both (linkwear.fast.run)
+    w = code.let(f"sel({st}, fl_on[(c0 + k) * fl_d, t], fl_off[(c0 + k) * fl_d, t])")
     _acc(code, fast_core.G_CNT, f"{{a}} + sel({st}, 1.0, 0.0)")
     _acc(code, fast_core.G_XMIN, f"sel({st}, min({{a}}, {xf}), {{a}})")
     _acc(code, fast_core.G_XMAX, f"sel({st}, max({{a}}, {xf}), {{a}})")
@@ -703,7 +705,8 @@ _FUNCTION = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first, pins, foot,
            nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg, cl_ptr, cl,
-           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, acc_out, {trace_args}start, stop):
+           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, acc_out, fl_on, fl_off, fl_d,
+           {trace_args}start, stop):
     n_t = theta.shape[0]
     omega, load, grav, wear_k, r_pin, pin_len = consts[0], consts[1], consts[2], consts[4], consts[5], consts[8]
     direction, phase = crank_f[0], crank_f[1]
