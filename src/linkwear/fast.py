@@ -41,6 +41,8 @@ from .fast_core import (  # noqa: F401 - the public names of the fast path, impo
     AVAILABLE,
     CACHE_ENV,
     LANES,
+    SUMMARY_PER_PIN,
+    SUMMARY_SCALARS,
     Compiling,
     _jit,
     _notice,
@@ -54,11 +56,6 @@ from .fast_core import (  # noqa: F401 - the public names of the fast path, impo
 from .mechanism import GROUND, Mechanism
 
 # ----------------------------------------------------------------------------------------------- the plan
-SUMMARY_SCALARS = (
-    "margin", "duty", "step", "clearance", "flatness", "ripple", "torque_peak", "torque_integral",
-    "energy_check", "power_residual", "newton_euler_residual", "n_ill",
-)  # fmt: skip
-SUMMARY_PER_PIN = ("rotation", "net_turns", "mean_force", "peak_force", "wear_mean", "wear_exact")
 
 
 @dataclass(frozen=True)

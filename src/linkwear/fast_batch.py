@@ -32,6 +32,18 @@ from .fast_core import (
     LIMIT,
     LO,
     N_ILL,
+    O_CLEARANCE,
+    O_DUTY,
+    O_ENERGY_CHECK,
+    O_FLATNESS,
+    O_MARGIN,
+    O_N_ILL,
+    O_NEWTON_EULER_RESIDUAL,
+    O_POWER_RESIDUAL,
+    O_RIPPLE,
+    O_STEP,
+    O_TORQUE_INTEGRAL,
+    O_TORQUE_PEAK,
     REACH,
     T_INT,
     T_PEAK,
@@ -168,7 +180,7 @@ def _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, 
     Returns whether any design of the chunk assembles (pass 2 is skipped when none does)."""
     any_ok = False
     for k in range(nk):
-        scal[c0 + k, 0] = S[WORST, k]
+        scal[c0 + k, O_MARGIN] = S[WORST, k]
         ok[c0 + k] = S[WORST, k] >= 0.0
         any_ok = any_ok or ok[c0 + k]
     if not any_ok:
@@ -214,14 +226,14 @@ def _summaries(c0, nk, n_t, consts, ok, scal, S, E, DRIVE, LOADP):
         cnt = S[G_CNT, k]
         ym, vm = S[G_Y, k] / cnt, S[G_V, k] / cnt
         step = S[G_XMAX, k] - S[G_XMIN, k]
-        scal[d, 1], scal[d, 2], scal[d, 3] = cnt / n_t, step, S[HI, k] - (ym + S[LIMIT, k])
-        scal[d, 4] = math.sqrt(max(S[G_YY, k] / cnt - ym * ym, 0.0)) / step
-        scal[d, 5] = math.sqrt(max(S[G_VV, k] / cnt - vm * vm, 0.0)) / vm
-        scal[d, 6], scal[d, 7] = S[T_PEAK, k], S[T_INT, k] * 2.0 * math.pi / n_t
-        scal[d, 8] = S[E_DIFF, k] / S[T_PEAK, k]
-        scal[d, 9] = pres[k] / pmax[k]
-        scal[d, 10] = max(S[WORST_F, k], S[WORST_M, k] / S[REACH, k]) / S[FPEAK, k]
-        scal[d, 11] = S[N_ILL, k]
+        scal[d, O_DUTY], scal[d, O_STEP], scal[d, O_CLEARANCE] = cnt / n_t, step, S[HI, k] - (ym + S[LIMIT, k])
+        scal[d, O_FLATNESS] = math.sqrt(max(S[G_YY, k] / cnt - ym * ym, 0.0)) / step
+        scal[d, O_RIPPLE] = math.sqrt(max(S[G_VV, k] / cnt - vm * vm, 0.0)) / vm
+        scal[d, O_TORQUE_PEAK], scal[d, O_TORQUE_INTEGRAL] = S[T_PEAK, k], S[T_INT, k] * 2.0 * math.pi / n_t
+        scal[d, O_ENERGY_CHECK] = S[E_DIFF, k] / S[T_PEAK, k]
+        scal[d, O_POWER_RESIDUAL] = pres[k] / pmax[k]
+        scal[d, O_NEWTON_EULER_RESIDUAL] = max(S[WORST_F, k], S[WORST_M, k] / S[REACH, k]) / S[FPEAK, k]
+        scal[d, O_N_ILL] = S[N_ILL, k]
 
 
 @_jit

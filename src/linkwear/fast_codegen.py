@@ -510,12 +510,13 @@ def _outputs(code, ints, rows):
         row = rows["wear"] + 4 * p
         mean = inner.let(f"Wf[{(FSUM + p) * LANES} + k] / {n_good} if {n_good} > 0 else np.nan")
         rotation = _load(inner, row)
-        inner.put(f"per_pin[c0 + k, 0, {p}] = {rotation}")
-        inner.put(f"per_pin[c0 + k, 1, {p}] = math.floor(Wf[{(row + 1) * LANES} + k] / {2 * math.pi!r} + 0.5)")
-        inner.put(f"per_pin[c0 + k, 2, {p}] = {mean}")
-        inner.put(f"per_pin[c0 + k, 3, {p}] = Wf[{(row + 3) * LANES} + k]")
-        inner.put(f"per_pin[c0 + k, 4, {p}] = wear_k * {mean} * {rotation} * r_pin")
-        inner.put(f"per_pin[c0 + k, 5, {p}] = wear_k * r_pin * Wf[{(row + 2) * LANES} + k]")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_ROTATION}, {p}] = {rotation}")
+        turns = f"math.floor(Wf[{(row + 1) * LANES} + k] / {2 * math.pi!r} + 0.5)"
+        inner.put(f"per_pin[c0 + k, {fast_core.P_NET_TURNS}, {p}] = {turns}")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_MEAN_FORCE}, {p}] = {mean}")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_PEAK_FORCE}, {p}] = Wf[{(row + 3) * LANES} + k]")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_WEAR_MEAN}, {p}] = wear_k * {mean} * {rotation} * r_pin")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_WEAR_EXACT}, {p}] = wear_k * r_pin * Wf[{(row + 2) * LANES} + k]")
     _accumulator_outputs(inner, ints, rows["acc"], n_good)
     code.lines += inner.lines
 

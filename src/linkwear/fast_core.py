@@ -30,6 +30,18 @@ LANES = 128
 """Designs evaluated together by the vectorised kernel."""
 
 
+# The kernels' outputs, read by name: the columns of ``scal`` (per design) and of ``per_pin`` (per design and pin);
+# linkwear.fast.run reads them through these tuples, the kernels write them through the slot names below.
+SUMMARY_SCALARS = (
+    "margin", "duty", "step", "clearance", "flatness", "ripple", "torque_peak", "torque_integral",
+    "energy_check", "power_residual", "newton_euler_residual", "n_ill",
+)  # fmt: skip
+(O_MARGIN, O_DUTY, O_STEP, O_CLEARANCE, O_FLATNESS, O_RIPPLE, O_TORQUE_PEAK, O_TORQUE_INTEGRAL, O_ENERGY_CHECK,
+ O_POWER_RESIDUAL, O_NEWTON_EULER_RESIDUAL, O_N_ILL) = range(len(SUMMARY_SCALARS))  # fmt: skip
+SUMMARY_PER_PIN = ("rotation", "net_turns", "mean_force", "peak_force", "wear_mean", "wear_exact")
+(P_ROTATION, P_NET_TURNS, P_MEAN_FORCE, P_PEAK_FORCE, P_WEAR_MEAN, P_WEAR_EXACT) = range(len(SUMMARY_PER_PIN))
+
+
 # Rows of a chunk's scratch table S (rows, LANES): the per-design numbers the passes share. Rows from FSUM on
 # hold each pin's force sum, then each body's mass and inertia, then each bar's weight (see scratch_rows).
 (WORST, LO, HI, LIMIT, REACH, TINY, FPEAK, N_GOOD, N_ILL, T_PEAK, T_INT, E_DIFF, WORST_F, WORST_M,
