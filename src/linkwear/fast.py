@@ -40,7 +40,10 @@ import numpy as np
 from .fast_core import (  # noqa: F401 - the public names of the fast path, importable from here
     AVAILABLE,
     CACHE_ENV,
+    KERNEL_ARGS,
     LANES,
+    PLAN_FLOATS,
+    PLAN_INTS,
     SUMMARY_PER_PIN,
     SUMMARY_SCALARS,
     Compiling,
@@ -66,6 +69,12 @@ class Plan:
     floats: dict
     name: str = ""
     """The mechanism's name, for messages."""
+
+    def table(self, argument: str):
+        """The table the kernel argument of that name is (:data:`linkwear.fast_core.KERNEL_ARGS`)."""
+        if argument in PLAN_FLOATS:
+            return self.floats[PLAN_FLOATS[argument]]
+        return self.ints[PLAN_INTS.get(argument, argument)]
 
 
 _PLANS: dict = {}
@@ -322,22 +331,17 @@ def run(mech, lengths, assembly, settings, *, traces: bool, foot_load=None):
                        mech.stance_fraction, s.cond_threshold / COND_BAND, getattr(s, "pin_length", 8e-3)])  # fmt: skip
     acc_out = np.full((n_design, fast_codegen.accumulator_rows(plan.ints)), np.nan)
     t_acc = np.full(shape_t + (sum(n for _, n, _ in trace_layout.values()),), np.nan)
-    i, f = plan.ints, plan.floats
-    args = (
-        theta, consts, _lanes_last(ground), radius, _lanes_last(steps),
-        i["ground"], i["crank"], f["crank"], i["step_kind"], i["step_p"], f["step_sign"], i["bars"], i["body_first"],
-        i["pins"], i["foot"], i["nz"], i["blk_ptr"], i["blk_rows"], i["blk_cols"], i["in_ptr"], i["ins"],
-        i["off_ptr"], i["offs"], i["pv_ptr"], i["pv"], i["tg_ptr"], i["tg"], i["cl_ptr"], i["cl"], i["rem_ptr"],
-        i["rem"], len(mech.bodies), ok, scal, per_pin, i["zero_ptr"], i["zero"], acc_out,
-        *_foot_load_args(foot_load, n_design, n_theta, s.load),
-    )  # fmt: skip
+    fl_on, fl_off, fl_d = _foot_load_args(foot_load, n_design, n_theta, s.load)
+    given = dict(theta=theta, consts=consts, ground=_lanes_last(ground), radius=radius, steps=_lanes_last(steps),
+                 n_body=len(mech.bodies), ok=ok, scal=scal, per_pin=per_pin, acc_out=acc_out, fl_on=fl_on,
+                 fl_off=fl_off, fl_d=fl_d)  # fmt: skip
+    args = tuple(given[n] if n in given else plan.table(n) for n in KERNEL_ARGS)
     function = trace_kernel(plan) if traces else batch_kernel(plan)
     if function is None:
         raise ValueError(f"mechanism={mech.name!r}: no generated kernel for it (see trace_kernel); evaluate it on "
                          "the dense path")  # fmt: skip
     if traces:
-        args += (tr["pos"], tr["vel"], tr["step_margin"], tr["stance"], tr["pin_force"], tr["crank_torque"],
-                 tr["energy_torque"], tr["ill"], t_acc)  # fmt: skip
+        args += tuple(t_acc if n == "t_acc" else tr[name] for n, name in fast_codegen.TRACE_NAMES.items())
     _run_threads(function, args, n_design, _what(plan, traces=traces))
     summary = {name: scal[:, n] for n, name in enumerate(SUMMARY_SCALARS)}
     summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})

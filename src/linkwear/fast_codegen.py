@@ -36,6 +36,7 @@ import math
 import os
 import sys
 import tempfile
+import textwrap
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -704,10 +705,7 @@ def _lowered(name: str, code: _Code, lowered: bool) -> tuple[str, str]:
 _FUNCTION = '''
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first, pins, foot,
-           nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg, cl_ptr, cl,
-           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, acc_out, fl_on, fl_off, fl_d,
-           {trace_args}start, stop):
+def {name}({args}):
     n_t = theta.shape[0]
     omega, load, grav, wear_k, r_pin, pin_len = consts[0], consts[1], consts[2], consts[4], consts[5], consts[8]
     direction, phase = crank_f[0], crank_f[1]
@@ -755,8 +753,18 @@ def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
         _summaries(c0, nk, n_t, consts, ok, scal, S, O3[:, 0], O3[:, 1], O3[:, 2])
 '''
 
-TRACE_ARGS = "t_pos, t_vel, t_marg, t_stance, t_force, t_torque, t_energy, t_ill, t_acc"
-"""The trace arrays that ``kernel_traces`` takes after ``kernel``'s arguments (see linkwear.fast.run)."""
+TRACE_NAMES = {"t_pos": "pos", "t_vel": "vel", "t_marg": "step_margin", "t_stance": "stance", "t_force": "pin_force",
+               "t_torque": "crank_torque", "t_energy": "energy_torque", "t_ill": "ill", "t_acc": "accumulators"}
+"""The trace arrays that ``kernel_traces`` takes after ``kernel``'s arguments, in order, and the names
+:func:`linkwear.fast.run` gives them (``accumulators``: the :data:`ACCUMULATORS`' traces side by side)."""
+TRACE_ARGS = ", ".join(TRACE_NAMES)
+
+
+def _signature(name: str, traces: bool) -> str:
+    """The kernel's arguments (:data:`linkwear.fast_core.KERNEL_ARGS`, the traces, start and stop), wrapped."""
+    names = list(fast_core.KERNEL_ARGS) + (TRACE_ARGS.split(", ") if traces else []) + ["start", "stop"]
+    lines = textwrap.wrap(", ".join(names), 110 - len(name), break_on_hyphens=False)
+    return ("\n" + " " * (len(name) + 5)).join(lines)
 
 
 def source(ints: dict, lowered: bool = True) -> str:
@@ -806,7 +814,7 @@ def source(ints: dict, lowered: bool = True) -> str:
         body2, call2 = _lowered("_pass2" + tag, two, lowered)
         bodies += body1 + body2
         text += _FUNCTION.format(
-            name=name, trace_args=TRACE_ARGS + ", " if traces else "", pass1=call1, pass2=call2,
+            name=name, args=_signature(name, traces), pass1=call1, pass2=call2,
             setup="_setup" if traces else "if not _setup",
             skip="" if traces else ":\n            continue", **shared,
         )  # fmt: skip

@@ -42,6 +42,20 @@ SUMMARY_PER_PIN = ("rotation", "net_turns", "mean_force", "peak_force", "wear_me
 (P_ROTATION, P_NET_TURNS, P_MEAN_FORCE, P_PEAK_FORCE, P_WEAR_MEAN, P_WEAR_EXACT) = range(len(SUMMARY_PER_PIN))
 
 
+KERNEL_ARGS = (
+    "theta", "consts", "ground", "radius", "steps", "g_idx", "crank", "crank_f", "kind", "sp", "sign", "bars",
+    "first", "pins", "foot", "nz", "blk_ptr", "blk_rows", "blk_cols", "in_ptr", "ins", "off_ptr", "offs", "pv_ptr",
+    "pv", "tg_ptr", "tg", "cl_ptr", "cl", "rem_ptr", "rem", "n_body", "ok", "scal", "per_pin", "zero_ptr", "zero",
+    "acc_out", "fl_on", "fl_off", "fl_d",
+)  # fmt: skip
+"""The generated kernels' arguments (before the traces, start and stop), in order: written once, here. Those
+that are plan tables have the table's name, or the one in :data:`PLAN_INTS` / :data:`PLAN_FLOATS`."""
+
+PLAN_INTS = {"g_idx": "ground", "kind": "step_kind", "sp": "step_p", "first": "body_first"}
+PLAN_FLOATS = {"crank_f": "crank", "sign": "step_sign"}
+"""Kernel argument -> the plan's integer / float table of another name."""
+
+
 # Rows of a chunk's scratch table S (rows, LANES): the per-design numbers the passes share. Rows from FSUM on
 # hold each pin's force sum, then each body's mass and inertia, then each bar's weight (see scratch_rows).
 (WORST, LO, HI, LIMIT, REACH, TINY, FPEAK, N_GOOD, N_ILL, T_PEAK, T_INT, E_DIFF, WORST_F, WORST_M,
