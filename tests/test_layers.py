@@ -166,6 +166,16 @@ def test_physics_imports_nothing_from_the_layers_above(graph):
     assert {m: t for m, t in wrong.items() if t} == {}
 
 
+def test_the_fast_path_modules_point_one_way(graph):
+    # fast_core is the leaf; fast_batch, fast_ir and fast_codegen import from it (and each other, in that
+    # order); linkwear.fast imports them all and none of them imports it
+    fast = {m for m in graph if m.startswith("linkwear.fast")}
+    assert {t for t in graph["linkwear.fast_core"] if t.startswith("linkwear.")} == set()
+    assert graph["linkwear.fast_batch"] & fast <= {"linkwear.fast_core"}
+    assert graph["linkwear.fast_ir"] & fast <= {"linkwear.fast_core", "linkwear.fast_batch"}
+    assert graph["linkwear.fast_codegen"] & fast <= {"linkwear.fast_core", "linkwear.fast_batch", "linkwear.fast_ir"}
+
+
 def test_the_generic_stage_runner_knows_no_recipe(graph):
     assert graph["linkwear.studies.stages"] <= {"linkwear", "linkwear.studies.io"}
 
