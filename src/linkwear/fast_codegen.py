@@ -383,6 +383,7 @@ def _pass2(code, ints, rows, traces: bool):
     With ``traces`` it also writes every point's position and velocity, and, for designs that assemble, the
     stance flag, the pin forces, both crank torques and the ill-conditioning flag at this angle."""
     P, V, A = _kinematics(code, ints, rows, True, None)
+    acc_lines = _accumulate(code, Angle(ints, rows, P, [], []), rows["acc"], traces, "circle")
     if traces:
         for i in range(len(P)):
             for j in range(2):
@@ -394,7 +395,8 @@ def _pass2(code, ints, rows, traces: bool):
     st = code.let(f"{yf} <= {limit}")
     # the foot load: fl_on during stance, fl_off otherwise, per design (fl_d = 1) or shared (fl_d = 0) and per
     # angle: load and 0 by default (the stance-switched constant), a caller's profile in both (linkwear.fast.run)
-    w = code.let(f"sel({st}, fl_on[(c0 + k) * fl_d, t], fl_off[(c0 + k) * fl_d, t])")
+    # (copied to FL before the lane loop, so that the loop reads contiguous lanes and stays vectorised)
+    w = code.let(f"sel({st}, FL[0, k], FL[1, k])")
     _acc(code, fast_core.G_CNT, f"{{a}} + sel({st}, 1.0, 0.0)")
     _acc(code, fast_core.G_XMIN, f"sel({st}, min({{a}}, {xf}), {{a}})")
     _acc(code, fast_core.G_XMAX, f"sel({st}, max({{a}}, {xf}), {{a}})")
@@ -461,7 +463,7 @@ def _pass2(code, ints, rows, traces: bool):
     applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
     _acc(code, fast_core.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
-    acc_lines = _accumulate(code, Angle(ints, rows, P, phi, forces), rows["acc"], traces)
+    acc_lines += _accumulate(code, Angle(ints, rows, P, phi, forces), rows["acc"], traces, "pin")
     code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
     code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
     code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
@@ -620,10 +622,26 @@ def accumulator_layout(ints) -> tuple[dict, dict]:
     return summaries, traces
 
 
-def _accumulate(code, at, first_row: int, traces: bool) -> list:
-    """Statements of every accumulator at one angle of pass 2; returns the trace-writing lines."""
-    row, t_col, lines = first_row, 0, []
+def _placed(ints, first_row: int) -> list:
+    """Every accumulator with its first scratch row and its first trace column."""
+    out, row, t_col = [], first_row, 0
     for entry in ACCUMULATORS:
+        n_item = len(_items(ints, entry.scope))
+        out.append((entry, row, t_col))
+        row += n_item * len(entry.reductions)
+        t_col += n_item if entry.trace else 0
+    return out
+
+
+def _accumulate(code, at, first_row: int, traces: bool, scope: str) -> list:
+    """Statements of the accumulators of one scope at one angle of pass 2; returns the trace-writing lines.
+
+    The circle steps' are written right after the kinematics and the pins' after the forces, so that what they
+    read is fresh (the loop keeps fewer values alive); a circle step's value cannot use ``good``."""
+    lines = []
+    for entry, row, t_col in _placed(at.ints, first_row):
+        if entry.scope != scope:
+            continue
         values = [entry.value(code, at, i) for i in _items(at.ints, entry.scope)]
         for _name, how in entry.reductions:
             for v in values:
@@ -631,7 +649,6 @@ def _accumulate(code, at, first_row: int, traces: bool) -> list:
                 row += 1
         if entry.trace and traces:
             lines += [f"t_acc[c0 + k, t, {t_col + j}] = {v}" for j, v in enumerate(values)]
-            t_col += len(values)
     return lines
 
 
@@ -716,6 +733,7 @@ def {name}({args}):
     W = np.empty(({n_rows}, LANES))
     Wf = W.reshape({n_rows} * LANES)
     S = W[:{n_s}]
+    FL = np.empty((2, LANES))  # the foot load in stance and out of it, at this angle
     OUT = np.empty((n_t, 3 * LANES))  # energy, crank power and load power at every angle
     O3 = OUT.reshape((n_t, 3, LANES))
     RING = np.empty((3, {n_ring} * LANES))  # φ of every body, then every pin's force
@@ -741,6 +759,8 @@ def {name}({args}):
             if t < n_t:
                 c, s = CS[t], SN[t]
                 Et = OUT[t]
+                for k in range(nk):
+                    FL[0, k], FL[1, k] = fl_on[(c0 + k) * fl_d, t], fl_off[(c0 + k) * fl_d, t]
                 for k in range(nk):
 {pass2}
             if t > 0:
