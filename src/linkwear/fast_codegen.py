@@ -438,8 +438,6 @@ def _pass2(code, ints, rows, traces: bool):
         f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
         code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
         forces.append(f)
-        _acc(code, fast_core.FPEAK, f"max({{a}}, {f})")
-        _acc(code, FSUM + p, f"{{a}} + sel(good, {f}, 0.0)")
     kin, app, energy = 0.0, 0.0, 0.0
     for b in range(n_body):
         (vx, vy), (ax, ay) = cm[b][1], cm[b][2]
@@ -463,7 +461,9 @@ def _pass2(code, ints, rows, traces: bool):
     applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
     _acc(code, fast_core.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
-    acc_lines += _accumulate(code, Angle(ints, rows, P, phi, forces), rows["acc"], traces, "pin")
+    for b in range(n_body):  # for the pins' sums, in a lane loop of their own (:func:`_pin_sums`)
+        code.put(f"Ot[{(n_body + n_pin + b) * LANES} + k] = {_s(phi[b][1])}")
+    code.put(f"Ot[{(2 * n_body + n_pin) * LANES} + k] = sel(good, 1.0, 0.0)")
     code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
     code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
     code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
@@ -474,6 +474,24 @@ def _pass2(code, ints, rows, traces: bool):
         for p in range(n_pin):
             lines += [f"t_force[c0 + k, t, {p}, {j}] = -{_s(lam[2 * p + j])}" for j in range(2)]
         lines += acc_lines
+        code.lines += [code.indent + "    " + line for line in lines]
+
+
+def _pin_sums(code, ints, rows, traces: bool):
+    """Every pin's per-angle sums (peak force, the force sum over the good angles, the pins' accumulators) at one
+    angle, in a lane loop of their own after pass 2's, from the ring slot Ot (every pin's force, then every
+    body's φ̇ and the angle's good flag). In pass 2's loop they made it touch so many scratch rows that it ran
+    about 2.3 times as long for Jansen's leg (no longer vectorised, it seems)."""
+    n_body, n_pin = len(ints["body_first"]), len(ints["pins"])
+    forces = [code.let(f"Ot[{(n_body + p) * LANES} + k]") for p in range(n_pin)]
+    phi = [(None, code.let(f"Ot[{(n_body + n_pin + b) * LANES} + k]"), None) for b in range(n_body)]
+    code.put(f"good = Ot[{(2 * n_body + n_pin) * LANES} + k] > 0.5")
+    for p, f in enumerate(forces):
+        _acc(code, fast_core.FPEAK, f"max({{a}}, {f})")
+        _acc(code, FSUM + p, f"{{a}} + sel(good, {f}, 0.0)")
+    lines = _accumulate(code, Angle(ints, rows, [], phi, forces), rows["acc"], traces, "pin")
+    if lines:
+        code.put("if ok[c0 + k]:")
         code.lines += [code.indent + "    " + line for line in lines]
 
 
@@ -736,7 +754,7 @@ def {name}({args}):
     FL = np.empty((2, LANES))  # the foot load in stance and out of it, at this angle
     OUT = np.empty((n_t, 3 * LANES))  # energy, crank power and load power at every angle
     O3 = OUT.reshape((n_t, 3, LANES))
-    RING = np.empty((3, {n_ring} * LANES))  # φ of every body, then every pin's force
+    RING = np.empty((3, {n_ring} * LANES))  # φ of every body, every pin's force, every body's φ̇, good
     P, V, A = np.empty(({n_pt}, 2, LANES)), np.empty(({n_pt}, 2, LANES)), np.empty(({n_pt}, 2, LANES))
     for c0 in range(start, stop, LANES):
         nk = min(LANES, stop - c0)
@@ -763,6 +781,8 @@ def {name}({args}):
                     FL[0, k], FL[1, k] = fl_on[(c0 + k) * fl_d, t], fl_off[(c0 + k) * fl_d, t]
                 for k in range(nk):
 {pass2}
+                for k in range(nk):
+{sums}
             if t > 0:
                 Op = RING[_slot(t - 1)]
                 for k in range(nk):
@@ -822,7 +842,7 @@ def source(ints: dict, lowered: bool = True) -> str:
         bodies += body
     shared = dict(
         signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass", n_rows=n_rows, n_s=n_s,
-        n_pt=n_ground + 1 + n_step, n_pin=n_pin, n_ring=n_body + n_pin, **calls,
+        n_pt=n_ground + 1 + n_step, n_pin=n_pin, n_ring=2 * n_body + n_pin + 1, **calls,
     )  # fmt: skip
     text = _HEADER.format(lanes=LANES) + "\n\n# kernels\n"
     for name, traces in (("kernel", False), ("kernel_traces", True)):
@@ -832,9 +852,12 @@ def source(ints: dict, lowered: bool = True) -> str:
         tag = "_t" if traces else ""
         body1, call1 = _lowered("_pass1" + tag, one, lowered)
         body2, call2 = _lowered("_pass2" + tag, two, lowered)
-        bodies += body1 + body2
+        three = _Code(" " * 20, "r")
+        _pin_sums(three, ints, rows, traces)
+        body3, call3 = _lowered("_sums" + tag, three, lowered)
+        bodies += body1 + body2 + body3
         text += _FUNCTION.format(
-            name=name, args=_signature(name, traces), pass1=call1, pass2=call2,
+            name=name, args=_signature(name, traces), pass1=call1, pass2=call2, sums=call3,
             setup="_setup" if traces else "if not _setup",
             skip="" if traces else ":\n            continue", **shared,
         )  # fmt: skip
