@@ -107,24 +107,6 @@ def test_assembly_margin_matches_kinematics(name, mode):
     assert np.allclose(margin, kin.margin, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("name,mode", CASES)
-def test_generated_kernel_matches_generic_kernel(name, mode, monkeypatch):
-    # the generated kernel unrolls the generic kernel's plan with the same operations in the same order, so the
-    # two give the same bits (and the generic one agrees with the dense reference through the test above)
-    from linkwear import fast, fast_batch
-
-    mech, lengths = _designs(name, n=150, spread=0.04, seed=5)
-    s = Settings(method="fast", angles=121)
-    assert fast.batch_kernel(fast.make_plan(mech, mode)) is not fast_batch.kernel
-    generated = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
-    monkeypatch.setattr(fast, "GENERATED", False)
-    generic = evaluate(mech, lengths, assembly=mode, settings=s, traces=False)
-    assert generated.assembles.any() and np.array_equal(generated.assembles, generic.assembles)
-    for field in SUMMARY + ("energy_check", "newton_euler_residual", "n_ill"):
-        a, b = np.asarray(getattr(generated, field), float), np.asarray(getattr(generic, field), float)
-        assert np.array_equal(a, b, equal_nan=True), field
-
-
 def test_generated_kernels_are_written_once_to_the_cache_folder(tmp_path, monkeypatch):
     from linkwear import fast, fast_codegen
 
@@ -147,21 +129,18 @@ def test_generated_kernels_are_written_once_to_the_cache_folder(tmp_path, monkey
     assert result.assembles.all() and np.isfinite(result.wear_exact).all()
 
 
-def test_plans_the_generator_does_not_cover_run_on_the_generic_kernel(monkeypatch):
-    from linkwear import fast, fast_batch, fast_codegen
+def test_a_plan_without_a_generated_kernel_is_refused_by_the_fast_run(monkeypatch):
+    # the generator covers every plan; a plan without a kernel (none can be written) is refused in one line
+    from linkwear import fast, fast_codegen
 
     mech, lengths = _designs("fourbar", n=20)
     plan = fast.make_plan(mech, "walker")
     monkeypatch.setattr(fast_codegen, "_KERNELS", {})
-    monkeypatch.setattr(fast_codegen, "source", lambda ints: None)  # e.g. a block with a 3 x 3 remainder
-    assert fast.batch_kernel(plan) is fast_batch.kernel and not fast.traces_available(mech, "walker")
-    s = Settings(method="fast", angles=90)
-    a = evaluate(mech, lengths, assembly="walker", settings=s, traces=False)
-    b = evaluate(mech, lengths, assembly="walker", settings=Settings(method="dense", angles=90))
-    _agree(a.wear_exact, b.wear_exact, "wear_exact")
-    traced = evaluate(mech, lengths, assembly="walker", settings=s)  # traces from the dense path
-    for field in ("wear_exact", "pin_force", "crank_torque"):
-        assert np.array_equal(getattr(traced, field), getattr(b, field), equal_nan=True), field
+    monkeypatch.setattr(fast_codegen, "source", lambda ints: None)
+    assert fast.batch_kernel(plan) is None and not fast.traces_available(mech, "walker")
+    with pytest.raises(ValueError, match="mechanism='fourbar': no generated kernel") as error:
+        fast.run(mech, lengths, "walker", Settings(method="fast", angles=90), traces=False)
+    assert "\n" not in str(error.value)
 
 
 def test_a_kernel_file_altered_on_disk_is_rewritten_before_import(tmp_path, monkeypatch):
@@ -203,3 +182,77 @@ def test_kernel_files_are_utf8_whatever_the_locale(tmp_path):
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "'\\u03c6'"
     assert [p.suffix for p in tmp_path.iterdir() if p.is_file()] == [".py"]
+
+
+def _reference_accumulators(mech, lengths, mode, s):
+    """Transmission angle and p·v of the dense reference (kinematics, dynamics.body_motion, dense pin forces)."""
+    from linkwear import dynamics, fast, kinematics, wear
+
+    kin = kinematics.solve(mech, lengths, mode, kinematics.crank_angles(s.angles), s.omega)
+    motion = dynamics.body_motion(mech, kin, dynamics.mass_properties(mech, kin.pos[:, 0], s.line_density))
+    dense = evaluate(mech, lengths, assembly=mode, settings=Settings(method="dense", angles=s.angles))
+    rate = np.stack([(motion.phi_vel[:, :, a] if a >= 0 else 0.0) - (motion.phi_vel[:, :, b] if b >= 0 else 0.0)
+                     for _, a, b in fast.make_plan(mech, mode).ints["pins"]], axis=-1)  # fmt: skip
+    pv = wear.pressure_velocity(np.linalg.norm(dense.pin_force, axis=-1), rate, s.pin_radius, 8e-3)
+    good = ~dense.ill[..., None]
+    return kinematics.transmission_angle(mech, lengths, kin.pos), pv, good
+
+
+@pytest.mark.parametrize("name,mode", [("jansen", "paper"), ("jansen", "strandbeest"), ("klann", "spider"),
+                                       ("strider", "strider"), ("fourbar", "walker")])  # fmt: skip
+def test_transmission_angle_and_pv_match_the_reference(name, mode):
+    from linkwear import fast
+
+    mech, lengths = _designs(name, n=40, spread=0.03, seed=7)
+    s = Settings(method="fast", angles=91)
+    summary, trace = fast.run(mech, lengths, mode, s, traces=True)
+    batch, _ = fast.run(mech, lengths, mode, s, traces=False)
+    ok = summary["ok"] & ~summary["dense"]
+    assert ok.sum() > 20
+    angle, pv, good = _reference_accumulators(mech, lengths[ok], mode, s)
+    n_circle = sum(step.kind == "circle" for step in mech.steps)
+    assert trace["transmission_angle"].shape == (40, 91, n_circle) and summary["pv_peak"].shape == (40, len(mech.pins))
+    _agree(trace["transmission_angle"][ok], angle, "transmission_angle trace")
+    _agree(trace["pressure_velocity"][ok], pv, "pressure_velocity trace")
+    for got in (summary, batch):
+        _agree(got["transmission_angle_min_steps"][ok], angle.min(axis=1), "transmission_angle_min_steps")
+        _agree(got["transmission_angle_min"][ok], angle.min(axis=(1, 2)), "transmission_angle_min")
+        _agree(got["pv_peak"][ok], pv.max(axis=1), "pv_peak")
+        _agree(got["pv_mean"][ok], (pv * good).sum(axis=1) / good.sum(axis=1), "pv_mean")
+    for key in ("transmission_angle_min_steps", "pv_peak", "pv_mean", "wear_exact", "margin"):
+        assert np.array_equal(summary[key], batch[key], equal_nan=True), key
+    assert np.isnan(summary["pv_peak"][~summary["ok"]]).all()
+
+
+FOOT_LOAD_FIELDS = SUMMARY + ("energy_check", "newton_euler_residual", "pin_force", "crank_torque", "energy_torque")
+
+
+@pytest.mark.parametrize("name,mode", [("jansen", "strandbeest"), ("klann", "spider")])
+def test_a_per_angle_foot_load(name, mode):
+    from linkwear.errors import InvalidInputError
+
+    mech, lengths = _designs(name, n=30, spread=0.03, seed=2)
+    s, d = Settings(method="fast", angles=91), Settings(method="dense", angles=91)
+    default = {m: evaluate(mech, lengths, assembly=mode, settings=x) for m, x in (("fast", s), ("dense", d))}
+    same = default["dense"].stance * s.load  # the stance-switched constant, given as a profile: the same bits
+    for method, x in (("fast", s), ("dense", d)):
+        got = evaluate(mech, lengths, assembly=mode, settings=x, foot_load=same)
+        for field in FOOT_LOAD_FIELDS:
+            a, b = np.asarray(getattr(got, field), float), np.asarray(getattr(default[method], field), float)
+            assert np.array_equal(a, b, equal_nan=True), f"{method} {field}"
+    theta = np.linspace(0.0, 2.0 * np.pi, 91, endpoint=False)
+    profile = s.load * (0.6 + 0.4 * np.sin(theta)[None, :] ** 2) * (1.0 + 0.1 * np.arange(30)[:, None] / 30)
+    fast = evaluate(mech, lengths, assembly=mode, settings=s, foot_load=profile)
+    dense = evaluate(mech, lengths, assembly=mode, settings=d, foot_load=profile)
+    assert np.array_equal(fast.assembles, dense.assembles) and fast.assembles.any()
+    for field in SUMMARY + TRACES:  # (the checks are rounding-level on both paths: bounded below)
+        _agree(getattr(fast, field), getattr(dense, field), f"profile {field}")
+    assert not np.allclose(fast.crank_torque_peak[ok := fast.assembles], default["fast"].crank_torque_peak[ok])
+    assert np.array_equal(fast.duty, default["fast"].duty, equal_nan=True)  # the gait keeps the stance
+    ok = fast.assembles
+    assert np.all(fast.energy_check[ok] < 1e-9) and np.all(fast.newton_euler_residual[ok] < 1e-9)
+    for bad in (profile[:, :90], np.where(theta < 1.0, np.nan, profile), -profile, "heavy"):
+        for x in (s, d):
+            with pytest.raises(InvalidInputError, match="'foot_load'") as error:
+                evaluate(mech, lengths, assembly=mode, settings=x, foot_load=bad)
+            assert "\n" not in str(error.value) and error.value.parameter == "foot_load"

@@ -23,10 +23,7 @@ PHYSICS = ("linkwear.kinematics", "linkwear.dynamics", "linkwear.wear", "linkwea
 ABOVE_PHYSICS = ("linkwear.evaluate", "linkwear.execution", "linkwear.studies", "linkwear.report", "linkwear.commands",
                  "linkwear.cli")  # fmt: skip
 
-KNOWN_CYCLES = {
-    "fast path": {"linkwear.fast", "linkwear.fast_batch", "linkwear.fast_codegen"},
-    # fast -> fast_codegen -> fast_batch -> fast, held apart by lazy imports (issue 13 item 2, the fast-path work)
-}
+KNOWN_CYCLES: dict = {}
 """Import cycles that are being removed elsewhere: each is an expected failure until it is gone."""
 
 KNOWN_UPWARD: dict = {}
@@ -167,6 +164,16 @@ def test_the_report_writes_files_through_the_files_module_not_the_studies_io(gra
 def test_physics_imports_nothing_from_the_layers_above(graph):
     wrong = {m: sorted(t for t in graph[m] if any(_within(t, p) for p in ABOVE_PHYSICS)) for m in PHYSICS}
     assert {m: t for m, t in wrong.items() if t} == {}
+
+
+def test_the_fast_path_modules_point_one_way(graph):
+    # fast_core is the leaf; fast_batch, fast_ir and fast_codegen import from it (and each other, in that
+    # order); linkwear.fast imports them all and none of them imports it
+    fast = {m for m in graph if m.startswith("linkwear.fast")}
+    assert {t for t in graph["linkwear.fast_core"] if t.startswith("linkwear.")} == set()
+    assert graph["linkwear.fast_batch"] & fast <= {"linkwear.fast_core"}
+    assert graph["linkwear.fast_ir"] & fast <= {"linkwear.fast_core", "linkwear.fast_batch"}
+    assert graph["linkwear.fast_codegen"] & fast <= {"linkwear.fast_core", "linkwear.fast_batch", "linkwear.fast_ir"}
 
 
 def test_the_generic_stage_runner_knows_no_recipe(graph):

@@ -110,8 +110,6 @@ def test_the_fast_path_carries_the_fields(jansen):
     assert ev.pv_peak.shape == ev.pv_mean.shape == (3, len(jansen.pins))
 
 
-@pytest.mark.xfail(strict=True, reason="fast kernel does not compute transmission_angle_min, "
-                   "transmission_angle_min_steps, pv_peak, pv_mean yet (remove at the merge)")  # fmt: skip
 def test_the_fast_path_agrees_with_the_dense_one(jansen):
     lengths = jansen.default_lengths()[None]
     fast = evaluate(jansen, lengths, assembly="paper", settings=Settings(angles=60, method="fast"))
@@ -168,8 +166,6 @@ def test_bad_limits_are_refused():
     assert main(["optimize", "--quick", "--min-transmission", "95"]) == 2
 
 
-@pytest.mark.xfail(strict=True, reason="fast kernel does not compute transmission_angle_min yet, so the optimiser's "
-                   "constraint needs method='dense' (remove this mark at the merge)")  # fmt: skip
 def test_the_constraint_runs_on_the_fast_path():
     config = opt.StudyConfig.quick(**{**TINY, "settings": Settings(angles=30)}, min_transmission=math.radians(10))
     result = opt.run_optimization("jansen", assembly="paper", config=config, progress=False)

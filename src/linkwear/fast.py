@@ -7,9 +7,9 @@ order). For a leg built of dyads the blocks are the dyads' statics, 3 x 3 to 6 x
 constant ±1 force rows are eliminated with pivots fixed in advance, which leaves a 2 x 2 system per dyad, so the
 per-angle work is O(bodies). :func:`run` evaluates a batch 128 designs at a time in vector lanes, by the kernel
 that :mod:`linkwear.fast_codegen` writes out for the mechanism's plan (its ``kernel_traces`` variant when
-per-angle traces are wanted). Where there is no generated kernel (a plan the generator does not cover, or
-LINKWEAR_GENERATED=0), summaries come from the generic, table-driven :mod:`linkwear.fast_batch` kernel and
-traces from the dense path. All kernels run on threads over slices of the batch.
+per-angle traces are wanted); the generator covers every plan. The kernels run on threads over slices of the
+batch. Two implementations of the physics remain: the numpy reference (the oracle, and the only one with cond)
+and the generated kernel.
 
 The block-triangular solve is exact (it is Gaussian elimination in a different order), so the fast path agrees
 with the reference to rounding; `tests/test_fast.py` asserts agreement to 1e-9 relative. cond(Φ_qᵀ) is not
@@ -24,43 +24,41 @@ between grid angles (:func:`_assembly_edges`).
 
 Compiled code is cached in a private folder (:func:`cache_folder`: owned by this user, writable by nobody else),
 the first call of a kernel that has to compile says so on stderr (:class:`Compiling`), and mechanisms beyond
-:data:`MAX_GENERATED_BODIES` / :data:`MAX_GENERIC_BODIES` bodies run on the generic kernel / the dense path.
+:data:`MAX_GENERATED_BODIES` bodies run on the dense path.
 Without numba the evaluator falls back to the dense path with a one-line notice.
 """
 
 from __future__ import annotations
 
-import atexit
 import os
-import shutil
-import stat
-import sys
-import tempfile
-import threading
-import time
 import warnings
 from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-try:  # pragma: no cover - exercised by whichever environment runs the tests
-    import numba
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover
-    numba = None
-    AVAILABLE = False
-
+from .fast_core import (  # noqa: F401 - the public names of the fast path, importable from here
+    AVAILABLE,
+    CACHE_ENV,
+    KERNEL_ARGS,
+    LANES,
+    PLAN_FLOATS,
+    PLAN_INTS,
+    SUMMARY_PER_PIN,
+    SUMMARY_SCALARS,
+    Compiling,
+    _jit,
+    _notice,
+    cache_folder,
+    clean,
+    not_private,
+    numba,
+    numba_cache_in,
+    scrub,
+)
 from .mechanism import GROUND, Mechanism
 
 # ----------------------------------------------------------------------------------------------- the plan
-SUMMARY_SCALARS = (
-    "margin", "duty", "step", "clearance", "flatness", "ripple", "torque_peak", "torque_integral",
-    "energy_check", "power_residual", "newton_euler_residual", "n_ill",
-)  # fmt: skip
-SUMMARY_PER_PIN = ("rotation", "net_turns", "mean_force", "peak_force", "wear_mean", "wear_exact")
 
 
 @dataclass(frozen=True)
@@ -71,6 +69,12 @@ class Plan:
     floats: dict
     name: str = ""
     """The mechanism's name, for messages."""
+
+    def table(self, argument: str):
+        """The table the kernel argument of that name is (:data:`linkwear.fast_core.KERNEL_ARGS`)."""
+        if argument in PLAN_FLOATS:
+            return self.floats[PLAN_FLOATS[argument]]
+        return self.ints[PLAN_INTS.get(argument, argument)]
 
 
 _PLANS: dict = {}
@@ -293,17 +297,26 @@ def design_parameters(mech: Mechanism, lengths: np.ndarray):
 
 
 # --------------------------------------------------------------------------------------------- the kernel
-def run(mech, lengths, assembly, settings, *, traces: bool):
+def run(mech, lengths, assembly, settings, *, traces: bool, foot_load=None):
     """Evaluate a batch on the fast path.
+
+    ``foot_load`` (n_design, n_theta) [N, upward]: the foot's force at every angle instead of ``settings.load``
+    in stance (:func:`linkwear.dynamics.foot_force`); the gait metrics keep the stance.
 
     Returns
     -------
     summary : dict of ndarray, per design (see :data:`SUMMARY_SCALARS`, :data:`SUMMARY_PER_PIN`, ``ok``, and
         ``dense``: the designs to evaluate on the dense path instead, see :data:`COND_MARGIN`)
+        and :data:`linkwear.fast_codegen.ACCUMULATORS`' ``transmission_angle_min`` (n_design,), ``_steps``
+        (n_design, n_circle_step) [rad], ``pv_peak`` and ``pv_mean`` (n_design, n_pin) [Pa m/s]
     trace : dict of ndarray or None: ``pos``, ``vel`` (n_design, n_theta, n_point, 2), ``step_margin``,
-        ``stance``, ``pin_force``, ``crank_torque``, ``energy_torque``, ``ill``
+        ``stance``, ``pin_force``, ``crank_torque``, ``energy_torque``, ``ill``, ``transmission_angle``
+        (n_design, n_theta, n_circle_step) [rad], ``pressure_velocity`` (n_design, n_theta, n_pin) [Pa m/s]
     """
+    from . import fast_codegen
+
     plan = make_plan(mech, assembly)
+    acc_layout, trace_layout = fast_codegen.accumulator_layout(plan.ints)
     ground, radius, steps = design_parameters(mech, lengths)
     n_design, n_theta = lengths.shape[0], settings.angles
     n_point, n_pin, n_step = len(mech.points), len(mech.pins), len(mech.steps)
@@ -312,7 +325,38 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
     per_pin = np.full((n_design, len(SUMMARY_PER_PIN), n_pin), np.nan)
     ok = np.zeros(n_design, dtype=np.bool_)
     shape_t = (n_design, n_theta) if traces else (0, n_theta)
-    tr = {
+    tr = _trace_arrays(shape_t, n_point, n_step, n_pin)
+    s = settings
+    consts = np.array([s.omega, s.load, s.gravity, s.line_density, s.wear_coefficient, s.pin_radius,
+                       mech.stance_fraction, s.cond_threshold / COND_BAND, getattr(s, "pin_length", 8e-3)])  # fmt: skip
+    acc_out = np.full((n_design, fast_codegen.accumulator_rows(plan.ints)), np.nan)
+    t_acc = np.full(shape_t + (sum(n for _, n, _ in trace_layout.values()),), np.nan)
+    fl_on, fl_off, fl_d = _foot_load_args(foot_load, n_design, n_theta, s.load)
+    given = dict(theta=theta, consts=consts, ground=_lanes_last(ground), radius=radius, steps=_lanes_last(steps),
+                 n_body=len(mech.bodies), ok=ok, scal=scal, per_pin=per_pin, acc_out=acc_out, fl_on=fl_on,
+                 fl_off=fl_off, fl_d=fl_d)  # fmt: skip
+    args = tuple(given[n] if n in given else plan.table(n) for n in KERNEL_ARGS)
+    function = trace_kernel(plan) if traces else batch_kernel(plan)
+    if function is None:
+        raise ValueError(f"mechanism={mech.name!r}: no generated kernel for it (see trace_kernel); evaluate it on "
+                         "the dense path")  # fmt: skip
+    if traces:
+        args += tuple(t_acc if n == "t_acc" else tr[name] for n, name in fast_codegen.TRACE_NAMES.items())
+    _run_threads(function, args, n_design, _what(plan, traces=traces))
+    summary = {name: scal[:, n] for n, name in enumerate(SUMMARY_SCALARS)}
+    summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})
+    summary["ok"] = ok
+    _accumulated(acc_layout, acc_out, summary, mech)
+    if traces:
+        _accumulated(trace_layout, t_acc, tr, None)
+    _assembly_edges(mech, lengths, assembly, settings, summary, tr if traces else None)
+    summary["dense"] = ok & ((summary["n_ill"] > 0) | near_lockup(lengths, summary["margin"], s.cond_threshold))
+    return summary, (tr if traces else None)
+
+
+def _trace_arrays(shape_t, n_point: int, n_step: int, n_pin: int) -> dict:
+    """The trace arrays the trace kernel fills (empty along the designs without traces)."""
+    return {
         "pos": np.full(shape_t + (n_point, 2), np.nan),
         "vel": np.full(shape_t + (n_point, 2), np.nan),
         "step_margin": np.full(shape_t + (n_step,), np.nan),
@@ -322,33 +366,32 @@ def run(mech, lengths, assembly, settings, *, traces: bool):
         "energy_torque": np.full(shape_t, np.nan),
         "ill": np.zeros(shape_t, dtype=np.bool_),
     }
-    s = settings
-    consts = np.array([s.omega, s.load, s.gravity, s.line_density, s.wear_coefficient, s.pin_radius,
-                       mech.stance_fraction, s.cond_threshold / COND_BAND])  # fmt: skip
-    i, f = plan.ints, plan.floats
-    args = (
-        theta, consts, _lanes_last(ground), radius, _lanes_last(steps),
-        i["ground"], i["crank"], f["crank"], i["step_kind"], i["step_p"], f["step_sign"], i["bars"], i["body_first"],
-        i["pins"], i["foot"], i["nz"], i["blk_ptr"], i["blk_rows"], i["blk_cols"], i["in_ptr"], i["ins"],
-        i["off_ptr"], i["offs"], i["pv_ptr"], i["pv"], i["tg_ptr"], i["tg"], i["cl_ptr"], i["cl"], i["rem_ptr"],
-        i["rem"], len(mech.bodies), ok, scal, per_pin, i["zero_ptr"], i["zero"],
-    )  # fmt: skip
-    if traces:
-        function = trace_kernel(plan)
-        if function is None:
-            raise ValueError("no trace kernel for this mechanism: evaluate on the dense path (see trace_kernel)")
-        trace_args = (tr["pos"], tr["vel"], tr["step_margin"], tr["stance"], tr["pin_force"], tr["crank_torque"],
-                      tr["energy_torque"], tr["ill"])  # fmt: skip
-        _run_threads(function, args + trace_args, n_design, _what(plan, function, traces=True))
-    else:
-        function = batch_kernel(plan)
-        _run_threads(function, args, n_design, _what(plan, function, traces=False))
-    summary = {name: scal[:, n] for n, name in enumerate(SUMMARY_SCALARS)}
-    summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})
-    summary["ok"] = ok
-    _assembly_edges(mech, lengths, assembly, settings, summary, tr if traces else None)
-    summary["dense"] = ok & ((summary["n_ill"] > 0) | near_lockup(lengths, summary["margin"], s.cond_threshold))
-    return summary, (tr if traces else None)
+
+
+def _foot_load_args(foot_load, n_design: int, n_theta: int, load: float) -> tuple:
+    """The kernel's foot-load arguments (fl_on, fl_off, fl_d): the force during stance and otherwise, per design
+    (fl_d = 1) or shared by all (fl_d = 0), at every angle. By default ``load`` and 0: the stance-switched
+    constant; a caller's profile (checked by :func:`linkwear.dynamics.check_foot_load`) is both."""
+    from . import dynamics
+
+    profile = dynamics.check_foot_load(foot_load, n_design, n_theta)
+    if profile is None:
+        return np.full((1, n_theta), float(load)), np.zeros((1, n_theta)), 0
+    return profile, profile, 1
+
+
+def _accumulated(layout: dict, kept, out: dict, mech=None):
+    """The accumulators' outputs by name (:func:`linkwear.fast_codegen.accumulator_layout`), and, given the
+    mechanism, their per-design totals (an entry's ``total``: ``(name, function(mechanism, per-item values))``)."""
+    from . import fast_codegen
+
+    for name, (first, count, finish) in layout.items():
+        value = kept[..., first:first + count]
+        out[name] = value if finish is None else finish(value)
+    for entry in fast_codegen.ACCUMULATORS if mech is not None else ():
+        if entry.total is not None:
+            name, total = entry.total
+            out[name] = total(mech, out[entry.reductions[0][0]])
 
 
 def near_lockup(lengths, margin, cond_threshold: float) -> np.ndarray:
@@ -431,129 +474,62 @@ angles as ill for any threshold. At the default threshold 1e8 that is a margin b
 (1.5e-4 for Jansen's leg, whose own margin is 0.012); the built-ins' defaults stay on the fast path."""
 
 
-GENERATED = os.environ.get("LINKWEAR_GENERATED", "1") != "0"
-"""Use the batch kernel generated for the mechanism (:mod:`linkwear.fast_codegen`); LINKWEAR_GENERATED=0 runs
-the generic table-driven kernel of :mod:`linkwear.fast_batch` for summaries (same plan, same bits) and the
-dense path for traces."""
-
-
 MAX_GENERATED_BODIES = 20
 """Largest mechanism (in bodies) that gets a generated kernel. Its first compile grows slowly with the mechanism
 (CPU time on a 2-core AMD EPYC, AVX2, once the shared helpers are compiled: Klann, 5 bodies, Jansen, 7, and
-Strider, the largest built-in with 9, about 6-7 s each; a 19-body chain about 11 s); above this size the generic
-kernel runs it, compiled once for every mechanism, and traces come from the dense path."""
-
-MAX_GENERIC_BODIES = 80
-"""Largest mechanism (in bodies) for the generic kernel, whose scratch matrix holds (3 x bodies)^2 numbers per
-vector lane (60 MB at 80 bodies); larger ones are evaluated on the dense path."""
-
-GENERIC_SECONDS = 30
-"""Expected first compile of the generic kernel [s] (once per installation; cached afterwards)."""
+Strider, the largest built-in with 9, about 6-7 s each; a 19-body chain about 11 s); larger mechanisms are
+evaluated on the dense path."""
 
 MARGIN_SECONDS = 5
 """Expected first compile of the assembly-margin kernel [s] (once per installation; cached afterwards)."""
 
 
 def too_large(mech: Mechanism) -> bool:
-    """Whether the mechanism is too large for either fast kernel (then it runs on the dense path)."""
-    if len(mech.bodies) > MAX_GENERIC_BODIES:
-        _notice(f"{mech.name} has {len(mech.bodies)} bodies, more than the {MAX_GENERIC_BODIES} of the fast kernels; "
-                "using the dense path")  # fmt: skip
+    """Whether the mechanism is too large for a generated kernel (:data:`MAX_GENERATED_BODIES`: their compile
+    time grows with the mechanism), or there is no folder to write one to; then it runs on the dense path."""
+    if len(mech.bodies) > MAX_GENERATED_BODIES:
+        _notice(f"{mech.name} has {len(mech.bodies)} bodies, more than the {MAX_GENERATED_BODIES} that generated "
+                "kernels are made for (their compile time grows with the mechanism); using the dense path")  # fmt: skip
+        return True
+    if AVAILABLE and cache_folder() is None:  # pragma: no cover - not even a fresh temporary folder
+        _notice("no private folder for generated kernels (set LINKWEAR_CACHE_DIR); using the dense path")
         return True
     return False
 
 
-def generated_size_ok(plan: Plan) -> bool:
-    """Whether the plan is small enough for a generated kernel (:data:`MAX_GENERATED_BODIES`); says so if not."""
-    n_body = len(plan.ints["body_first"])
-    if n_body <= MAX_GENERATED_BODIES:
-        return True
-    _notice(f"{plan.name} has {n_body} bodies, more than the {MAX_GENERATED_BODIES} that generated kernels are "
-            "made for (their compile time grows with the mechanism); using the generic kernel, and the dense "
-            "path for traces")  # fmt: skip
-    return False
+def _what(plan: Plan, *, traces: bool):
+    """What compiling the plan's kernel is, for :class:`Compiling`: its description and seconds."""
+    from . import fast_codegen
 
-
-def _what(plan: Plan, function, *, traces: bool):
-    """What compiling ``function`` for the plan is, for :class:`Compiling`: its description and seconds."""
-    from . import fast_batch, fast_codegen
-
-    if function is fast_batch.kernel:
-        return "the generic fast kernel", GENERIC_SECONDS
     kind = "trace-writing fast kernel" if traces else "fast kernel"
     return f"the {kind} for {plan.name or 'this mechanism'}", fast_codegen.compile_seconds(plan)
 
 
-class Compiling:
-    """Say on stderr that a kernel is compiling, if its first call has not returned after :data:`DELAY` s.
-
-    One line names the kernel and the expected time; on a terminal it then counts the seconds in place, and
-    elsewhere a line follows every :data:`EVERY` s, so that a compile never looks like a hang."""
-
-    DELAY = 1.0
-    EVERY = 10.0
-
-    def __init__(self, what: str, seconds: float):
-        self.what, self.seconds = what, seconds
-
-    def __enter__(self):
-        self.done = threading.Event()
-        self.start = time.monotonic()
-        self.shown = False
-        self.thread = threading.Thread(target=self._watch, daemon=True)
-        self.thread.start()
-        return self
-
-    def _watch(self):
-        if self.done.wait(self.DELAY):
-            return
-        tty = sys.stderr.isatty()
-        line = f"linkwear: compiling {self.what} (first use, about {self.seconds:.0f} s; cached afterwards)"
-        print(line + (" ..." if tty else ""), end="" if tty else "\n", file=sys.stderr, flush=True)
-        self.shown = True
-        step = 1.0 if tty else self.EVERY
-        while not self.done.wait(step):
-            elapsed = time.monotonic() - self.start
-            if tty:
-                print(f"\r{line} ... {elapsed:.0f} s", end="", file=sys.stderr, flush=True)
-            else:
-                print(f"linkwear: still compiling {self.what} ({elapsed:.0f} s)", file=sys.stderr, flush=True)
-
-    def __exit__(self, *exc):
-        self.done.set()
-        self.thread.join()
-        if self.shown and sys.stderr.isatty():
-            print(f" done in {time.monotonic() - self.start:.0f} s", file=sys.stderr, flush=True)
-        return False
-
-
 def batch_kernel(plan: Plan):
-    """The summaries kernel for a plan: the generated one where it covers the plan, else the generic one."""
-    from . import fast_batch
-
+    """The plan's generated summaries kernel, or None where there is none (see :func:`trace_kernel`)."""
     module = _generated(plan)
-    return fast_batch.kernel if module is None else module.kernel
+    return None if module is None else module.kernel
 
 
 def trace_kernel(plan: Plan):
-    """The kernel that also writes per-angle traces: the generated one, or None where there is none (a plan
-    the generator does not cover, LINKWEAR_GENERATED=0, no writable cache folder); the caller then evaluates
-    on the dense path (the reference: the same traces to 1e-9, and cond as well)."""
+    """The plan's generated kernel that also writes per-angle traces, or None where there is none (a plan larger
+    than :data:`MAX_GENERATED_BODIES`, no writable cache folder); the caller then evaluates on the dense path
+    (the reference: the same numbers to 1e-9, and cond as well)."""
     module = _generated(plan)
     return None if module is None else module.kernel_traces
 
 
 def _generated(plan: Plan):
-    """The plan's generated kernel module, or None (not covered, LINKWEAR_GENERATED=0, no cache folder)."""
+    """The plan's generated kernel module, or None (too large, no cache folder)."""
     from . import fast_codegen
 
-    if not GENERATED or not generated_size_ok(plan):
+    if len(plan.ints["body_first"]) > MAX_GENERATED_BODIES:
         return None
     try:
         return fast_codegen.module(plan)
     except OSError as error:  # pragma: no cover - no writable cache folder at all
-        warnings.warn(f"linkwear: generated kernels unavailable ({error}); using the generic kernel and the "
-                      "dense path for traces", stacklevel=3)  # fmt: skip
+        warnings.warn(f"linkwear: generated kernels unavailable ({error}); evaluate on the dense path",
+                      stacklevel=3)  # fmt: skip
         return None
 
 
@@ -662,193 +638,3 @@ def _thread_pool() -> ThreadPoolExecutor:
     return _POOL["pool"]
 
 
-def _jit(function=None, *, inline=False):
-    """Compile with numba (GIL released) when it is installed; else leave as Python.
-
-    The compiled form is cached in the private kernel folder (:func:`cache_folder`, under ``numba/``), not in
-    numba's own places (``__pycache__`` next to the package, ``NUMBA_CACHE_DIR`` or a user-wide folder), so that
-    every cache index numba loads (a pickle) sits in a folder that only this user can write; without such a
-    folder nothing is cached. ``inline=True`` inlines the function into its callers at numba's IR level: the
-    hot helpers are called per angle, and a call that passes arrays costs reference-count updates on each of them.
-    """
-    if function is None:
-        return lambda f: _jit(f, inline=inline)
-    if not AVAILABLE:
-        return function
-    options = {"nogil": True, "error_model": "numpy"}
-    if inline:
-        options["inline"] = "always"
-    folder = cache_folder()
-    with numba_cache_in(folder):
-        return numba.njit(cache=folder is not None, **options)(function)
-
-
-# ------------------------------------------------------------------------------------- the private cache
-CACHE_ENV = "LINKWEAR_CACHE_DIR"
-
-
-class numba_cache_in:  # noqa: N801 - used like a function, in ``with`` statements
-    """While active, numba functions decorated with ``cache=True`` keep their cache in ``folder/numba``.
-
-    numba picks a function's cache place when it is decorated, from ``numba.config.CACHE_DIR`` (or the
-    locator classes named in ``NUMBA_CACHE_LOCATOR_CLASSES``); both are set for the decoration only.
-    """
-
-    def __init__(self, folder):
-        self.folder = folder
-
-    def __enter__(self):
-        if numba is None or self.folder is None:
-            return self
-        config = numba.core.config
-        self.saved = (config.CACHE_DIR, getattr(config, "CACHE_LOCATOR_CLASSES", ""))
-        config.CACHE_DIR = str(Path(self.folder) / "numba")
-        if hasattr(config, "CACHE_LOCATOR_CLASSES"):
-            config.CACHE_LOCATOR_CLASSES = ""
-        return self
-
-    def __exit__(self, *exc):
-        if numba is not None and self.folder is not None:
-            config = numba.core.config
-            config.CACHE_DIR = self.saved[0]
-            if hasattr(config, "CACHE_LOCATOR_CLASSES"):
-                config.CACHE_LOCATOR_CLASSES = self.saved[1]
-        return False
-
-
-def _uid():
-    return os.getuid() if hasattr(os, "getuid") else None
-
-
-def not_private(path) -> str | None:
-    """Why ``path`` may not hold linkwear's cache (another owner, or writable by group or others), or None.
-
-    A symbolic link counts as its target, and must itself be owned by this user."""
-    try:
-        st, link = os.stat(path), os.lstat(path)
-    except OSError as error:
-        return f"cannot be read ({error.strerror})"
-    uid = _uid()
-    if uid is not None and (st.st_uid != uid or link.st_uid != uid):
-        return f"is owned by another user (uid {st.st_uid if st.st_uid != uid else link.st_uid}, not {uid})"
-    if uid is not None and st.st_mode & 0o022:
-        return f"can be written by other users (mode {stat.S_IMODE(st.st_mode):04o}; linkwear needs 0700)"
-    return None
-
-
-def _private_dir(folder: Path, own: int = 0) -> str | None:
-    """Create ``folder`` (and its missing parents) with mode 0700; why it may not be used, or None.
-
-    Checked: the folder, the parents made here, and ``own`` more parents that are linkwear's."""
-    created = []
-    for parent in reversed([folder, *folder.parents]):
-        if not parent.exists():
-            try:
-                parent.mkdir(mode=0o700)
-                created.append(parent)
-            except FileExistsError:  # another process made it just now
-                pass
-    if not folder.is_dir():
-        raise NotADirectoryError(f"{folder} is not a folder")
-    for path in [folder, *list(folder.parents)[:own], *created]:
-        problem = not_private(path)
-        if problem:
-            return f"{path} {problem}"
-    probe = folder / f".probe-{os.getpid()}"
-    probe.write_text("")
-    probe.unlink()
-    return None
-
-
-def scrub(folder: Path) -> list:
-    """Delete from the cache folder what linkwear did not write: entries owned by another user, writable by
-    others, or symbolic links. Returns the paths removed."""
-    removed = []
-    for root, dirs, files in os.walk(folder):
-        for name in dirs + files:
-            path = Path(root) / name
-            if path.is_symlink() or not_private(path):
-                try:
-                    shutil.rmtree(path) if path.is_dir() and not path.is_symlink() else path.unlink()
-                except OSError:  # pragma: no cover - the folder is ours, so this does not happen
-                    continue
-                removed.append(path)
-        dirs[:] = [d for d in dirs if (Path(root) / d).exists()]
-    return removed
-
-
-_FOLDERS: dict = {}
-_FOLDER_LOCK = threading.RLock()
-
-
-def cache_folder() -> Path | None:
-    """The private folder for generated kernels and numba's cache files, or None (then nothing is cached).
-
-    The first usable one of ``$LINKWEAR_CACHE_DIR``, ``$XDG_CACHE_HOME/linkwear/kernels`` (default
-    ``~/.cache/linkwear/kernels``) and ``linkwear-UID`` in the temp directory. Missing folders are made with
-    mode 0700. A folder that another user owns, or that others can write to, is never used: linkwear says so
-    in one line on stderr and works in a fresh private folder instead (removed at exit), which this process's
-    workers inherit through ``LINKWEAR_CACHE_DIR``. Entries that linkwear did not write are removed
-    (:func:`scrub`) before anything in the folder is read.
-    """
-    chosen = os.environ.get(CACHE_ENV)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    candidates = [Path(chosen)] if chosen else []
-    candidates.append(Path(base) / "linkwear" / "kernels")
-    candidates.append(Path(tempfile.gettempdir()) / f"linkwear-{_uid() or 0}")
-    key = tuple(candidates)
-    with _FOLDER_LOCK:
-        if key not in _FOLDERS:
-            folder = _choose(candidates, chosen)
-            if folder is not None:
-                clean(folder)
-            _FOLDERS[key] = folder
-        return _FOLDERS[key]
-
-
-def clean(folder: Path):
-    """:func:`scrub` the folder, and say in one line what was removed."""
-    removed = scrub(folder)
-    if removed:
-        _notice(f"removed {len(removed)} file(s) that linkwear did not write from the kernel cache folder {folder} "
-                f"(e.g. {removed[0].name})")  # fmt: skip
-
-
-def _choose(candidates, chosen):
-    for n, folder in enumerate(candidates):
-        try:
-            problem = _private_dir(folder, own=1 if n == len(candidates) - 2 else 0)  # ~/.cache/linkwear too
-        except OSError:
-            continue  # cannot be made or written: try the next one
-        if problem:
-            fresh = _fresh_folder()
-            where = f"a fresh private folder {fresh}" if fresh else "no cache (every run compiles)"
-            _notice(f"not using the kernel cache folder: {problem}; using {where}")
-            return fresh
-        if chosen and folder != Path(chosen):
-            _notice(f"{CACHE_ENV}={chosen} is not writable; generated kernels go to {folder}")
-        return folder
-    fresh = _fresh_folder()
-    if fresh is None:
-        _notice("no writable folder for compiled kernels (set LINKWEAR_CACHE_DIR); nothing is cached")
-    return fresh
-
-
-def _fresh_folder() -> Path | None:
-    try:
-        fresh = Path(tempfile.mkdtemp(prefix="linkwear-kernels-"))  # mode 0700, this user's
-    except OSError:
-        return None
-    atexit.register(shutil.rmtree, fresh, True)
-    os.environ[CACHE_ENV] = str(fresh)  # pool and local Dask workers started from here share it
-    return fresh
-
-
-_NOTICES: set = set()
-
-
-def _notice(message: str):
-    """One line on stderr, once per process."""
-    if message not in _NOTICES:
-        _NOTICES.add(message)
-        print(f"linkwear: {message}", file=sys.stderr, flush=True)

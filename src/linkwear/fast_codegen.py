@@ -1,24 +1,22 @@
-"""Kernels written out per mechanism: the batch kernel's hot loops as straight-line code for one plan.
+"""Kernels written out per mechanism: the fast path's hot loops as straight-line code for one plan.
 
-The generic lane kernel of :mod:`linkwear.fast_batch` reads the mechanism from integer tables, so every
-construction step, bar, matrix entry and elimination step is a short loop over the designs of a chunk: a few
-hundred loops per crank angle, each storing its result to memory for the next. Here the same plan is unrolled
-into Python source, one statement per operation, with the mechanism's indices and the constant entries of
-Φ_qᵀ (the ±1 of the force rows) folded in, so that a crank angle is a single loop over the designs whose values
-stay in registers and which the compiler turns into vector instructions as a whole. The arithmetic, and its
-order, is that of the generic kernel, so the two give the same bits; the wear sums are streamed per angle pair
-instead of read back from a per-angle history, and the work between and after the loops (mass model,
-ill-conditioning threshold, power balance, summaries) is the generic kernel's own functions. A twin of the
-kernel also writes the per-angle traces (positions, velocities, step margins, stance, pin forces, torques).
+:func:`linkwear.fast.make_plan` puts a mechanism into integer tables (construction steps, bars, matrix entries,
+elimination steps). Here a plan is unrolled into Python source, one statement per operation, with the
+mechanism's indices and the constant entries of Φ_qᵀ (the ±1 of the force rows) folded in, so that a crank angle
+is a single loop over the designs of a chunk whose values stay in registers and which the compiler turns into
+vector instructions as a whole. This is the fast path's only implementation of the physics; the numpy reference
+(:func:`linkwear.evaluate` with ``method="dense"``) agrees with it to 1e-9 (`tests/test_fast.py`). The wear
+sums are streamed per angle pair, and the work between and after the loops (mass model, ill-conditioning
+threshold, power balance, summaries) is :mod:`linkwear.fast_batch`'s shared functions. A twin of the kernel also
+writes the per-angle traces (positions, velocities, step margins, stance, pin forces, torques).
 
 The source depends only on the plan's integer tables, not on the design, the assembly mode or the settings
 (branch signs, crank direction and the settings are arguments), so the Jansen leg's two modes share one
-kernel. It is written to a content-addressed file in the private cache folder (:func:`linkwear.fast.cache_folder`)
+kernel. It is written to a content-addressed file in the private cache folder (:func:`linkwear.fast_core.cache_folder`)
 and imported from there, so numba caches its compiled form on disk (in the same folder): the first use of a new
 mechanism structure compiles it, and later runs load it. Every plan is covered (a block whose remaining system
-after the static elimination is larger than 2 x 2 gets the generic kernel's partial pivoting, with the row swaps
-as selects); a plan larger than :data:`linkwear.fast.MAX_GENERATED_BODIES` gets no kernel, and the caller runs
-the generic kernel (and the dense path for traces).
+after the static elimination is larger than 2 x 2 gets a partial pivoting, with the row swaps as selects); a
+mechanism larger than :data:`linkwear.fast.MAX_GENERATED_BODIES` is evaluated on the dense path instead.
 
 numba types and lowers a function statement by statement, about a millisecond per operation, which made the
 first compile of a kernel take 15-20 s of CPU for Jansen's leg. The big lane-loop bodies (pass 1, pass 2 and
@@ -38,11 +36,17 @@ import math
 import os
 import sys
 import tempfile
+import textwrap
 import threading
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
-from . import fast, fast_batch, fast_ir
-from .fast_batch import FSUM, LANES, scratch_rows
+import numpy as np
+
+from . import fast_batch, fast_core, fast_ir, kinematics
+from .fast_core import FSUM, LANES, scratch_rows
 
 _TAN_PI_8 = math.tan(math.pi / 8)
 
@@ -136,7 +140,7 @@ def _load(code, row: int) -> str:
 
 
 def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
-    """Statements of fast_batch._circle_position (and _circle with ``rates``) for step n; returns its point."""
+    """Statements of circle step n (fast_batch._circle_position; with ``rates`` also its rates); returns its point."""
     (x1, y1), (x2, y2) = P[i1], P[i2]
     dx, dy = code.sub(x2, x1), code.sub(y2, y1)
     dist = code.let(f"math.sqrt({dx} * {dx} + {dy} * {dy})")
@@ -170,7 +174,7 @@ def _circle(code, n, P, V, A, i1, i2, r1, r2, rates: bool, worst):
 
 
 def _attach(code, X, i1, i2, u, v):
-    """One of fast_batch._attach's three rows: the point fixed to the bar i1-i2, for positions or rates."""
+    """One of an attached point's three rows: the point fixed to the bar i1-i2, for positions or rates."""
     rx, ry = code.sub(X[i2][0], X[i1][0]), code.sub(X[i2][1], X[i1][1])
     ox = code.sub(code.add(X[i1][0], code.mul(u, rx)), code.mul(v, ry))
     oy = code.add(code.add(X[i1][1], code.mul(u, ry)), code.mul(v, rx))
@@ -237,7 +241,7 @@ def _atan2_unrolled(code, y, x):
 
 
 def _bodies(code, ints, rows, P, V, A):
-    """Centre-of-mass motion and φ, φ̇, φ̈ of every body (fast_batch._bodies)."""
+    """Centre-of-mass motion and φ, φ̇, φ̈ of every body."""
     bars, first = ints["bars"], ints["body_first"]
     n_body = len(first)
     cm = [[[0.0, 0.0] for _ in range(3)] for _ in range(n_body)]
@@ -263,7 +267,7 @@ def _bodies(code, ints, rows, P, V, A):
 
 
 def _solve(code, ints, vals, rhs):
-    """The plan's block elimination (fast_batch._solve) with its constant entries folded; returns λ."""
+    """The plan's block elimination with its constant entries folded; returns λ."""
     i = ints
     lam = [None] * (int(i["blk_cols"].max()) + 1)
     good = "True"
@@ -297,7 +301,7 @@ def _solve(code, ints, vals, rhs):
             good = code.let(f"{good} & (abs({_s(det)}) > tiny * {big})")
             z[j0] = code.let(f"({_s(code.sub(code.mul(x[i0], d), code.mul(b, x[i1])))}) / {_s(det)}")
             z[j1] = code.let(f"({_s(code.sub(code.mul(a, x[i1]), code.mul(c, x[i0])))}) / {_s(det)}")
-        elif len(rest) > 2:  # fast_batch._dense_rest
+        elif len(rest) > 2:  # partial pivoting, the row swaps as selects
             R = [[M.get((r, c), 0.0) for _, c in rest] for r, _ in rest]
             y, ok = _gauss(code, R, [x[r] for r, _ in rest])
             good = code.let(f"{good} & {ok}")
@@ -379,6 +383,7 @@ def _pass2(code, ints, rows, traces: bool):
     With ``traces`` it also writes every point's position and velocity, and, for designs that assemble, the
     stance flag, the pin forces, both crank torques and the ill-conditioning flag at this angle."""
     P, V, A = _kinematics(code, ints, rows, True, None)
+    acc_lines = _accumulate(code, Angle(ints, rows, P, [], []), rows["acc"], traces, "circle")
     if traces:
         for i in range(len(P)):
             for j in range(2):
@@ -386,17 +391,20 @@ def _pass2(code, ints, rows, traces: bool):
                 code.put(f"t_vel[c0 + k, t, {i}, {j}] = {_s(V[i][j])}")
     fp, fb = (int(v) for v in ints["foot"])
     xf, yf, vfx = P[fp][0], P[fp][1], V[fp][0]
-    limit = _load(code, fast_batch.LIMIT)
+    limit = _load(code, fast_core.LIMIT)
     st = code.let(f"{yf} <= {limit}")
-    w = code.let(f"sel({st}, load, 0.0)")
-    _acc(code, fast_batch.G_CNT, f"{{a}} + sel({st}, 1.0, 0.0)")
-    _acc(code, fast_batch.G_XMIN, f"sel({st}, min({{a}}, {xf}), {{a}})")
-    _acc(code, fast_batch.G_XMAX, f"sel({st}, max({{a}}, {xf}), {{a}})")
+    # the foot load: fl_on during stance, fl_off otherwise, per design (fl_d = 1) or shared (fl_d = 0) and per
+    # angle: load and 0 by default (the stance-switched constant), a caller's profile in both (linkwear.fast.run)
+    # (copied to FL before the lane loop, so that the loop reads contiguous lanes and stays vectorised)
+    w = code.let(f"sel({st}, FL[0, k], FL[1, k])")
+    _acc(code, fast_core.G_CNT, f"{{a}} + sel({st}, 1.0, 0.0)")
+    _acc(code, fast_core.G_XMIN, f"sel({st}, min({{a}}, {xf}), {{a}})")
+    _acc(code, fast_core.G_XMAX, f"sel({st}, max({{a}}, {xf}), {{a}})")
     dy = code.let(f"{yf} - {limit}")
-    _acc(code, fast_batch.G_Y, f"{{a}} + sel({st}, {dy}, 0.0)")
-    _acc(code, fast_batch.G_YY, f"{{a}} + sel({st}, {dy} * {dy}, 0.0)")
-    _acc(code, fast_batch.G_V, f"{{a}} + sel({st}, abs({vfx}), 0.0)")
-    _acc(code, fast_batch.G_VV, f"{{a}} + sel({st}, {vfx} * {vfx}, 0.0)")
+    _acc(code, fast_core.G_Y, f"{{a}} + sel({st}, {dy}, 0.0)")
+    _acc(code, fast_core.G_YY, f"{{a}} + sel({st}, {dy} * {dy}, 0.0)")
+    _acc(code, fast_core.G_V, f"{{a}} + sel({st}, abs({vfx}), 0.0)")
+    _acc(code, fast_core.G_VV, f"{{a}} + sel({st}, {vfx} * {vfx}, 0.0)")
     cm, phi = _bodies(code, ints, rows, P, V, A)
     n_body = len(phi)
     mass = [_load(code, rows["mass"] + b) for b in range(n_body)]
@@ -418,18 +426,18 @@ def _pass2(code, ints, rows, traces: bool):
             vals.append(code.mul(float(-sg), code.sub(P[pt][1], cm[b][0][1])))
         else:
             vals.append(code.mul(float(sg), code.sub(P[pt][0], cm[b][0][0])))
-    code.put(f"tiny = Wf[{fast_batch.TINY * LANES} + k]")
+    code.put(f"tiny = Wf[{fast_core.TINY * LANES} + k]")
     lam = _solve(code, ints, vals, rhs)
-    # forces, torque, energy and the Newton-Euler residual (fast_batch._after_solve)
+    # forces, torque, energy and the Newton-Euler residual
     res = [0.0] * (3 * n_body)
     for e, (r, c, *_rest) in enumerate(ints["nz"]):
         res[r] = code.add(res[r], code.mul(vals[e], lam[c]))
     n_pin = len(ints["pins"])
+    forces = []
     for p in range(n_pin):
         f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
         code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
-        _acc(code, fast_batch.FPEAK, f"max({{a}}, {f})")
-        _acc(code, FSUM + p, f"{{a}} + sel(good, {f}, 0.0)")
+        forces.append(f)
     kin, app, energy = 0.0, 0.0, 0.0
     for b in range(n_body):
         (vx, vy), (ax, ay) = cm[b][1], cm[b][2]
@@ -443,16 +451,19 @@ def _pass2(code, ints, rows, traces: bool):
         energy = code.add(energy, code.let(f"grav * {m} * {_s(cm[b][0][1])}"))
         fx, fy = code.sub(res[3 * b], rhs[3 * b]), code.sub(res[3 * b + 1], rhs[3 * b + 1])
         rf = code.let(f"math.sqrt({_s(fx)} * {_s(fx)} + {_s(fy)} * {_s(fy)})")
-        _acc(code, fast_batch.WORST_F, f"max({{a}}, {rf})")
-        _acc(code, fast_batch.WORST_M, f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
-    _acc(code, fast_batch.N_GOOD, "{a} + sel(good, 1.0, 0.0)")
-    _acc(code, fast_batch.N_ILL, "{a} + sel(good, 0.0, 1.0)")
+        _acc(code, fast_core.WORST_F, f"max({{a}}, {rf})")
+        _acc(code, fast_core.WORST_M, f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
+    _acc(code, fast_core.N_GOOD, "{a} + sel(good, 1.0, 0.0)")
+    _acc(code, fast_core.N_ILL, "{a} + sel(good, 0.0, 1.0)")
     tau = code.let(f"-direction * {_s(lam[2 * n_pin])}")
-    _acc(code, fast_batch.T_PEAK, f"max({{a}}, abs({tau}))")
-    _acc(code, fast_batch.T_INT, f"{{a}} + {tau}")
+    _acc(code, fast_core.T_PEAK, f"max({{a}}, abs({tau}))")
+    _acc(code, fast_core.T_INT, f"{{a}} + {tau}")
     applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
-    _acc(code, fast_batch.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
+    _acc(code, fast_core.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
+    for b in range(n_body):  # for the pins' sums, in a lane loop of their own (:func:`_pin_sums`)
+        code.put(f"Ot[{(n_body + n_pin + b) * LANES} + k] = {_s(phi[b][1])}")
+    code.put(f"Ot[{(2 * n_body + n_pin) * LANES} + k] = sel(good, 1.0, 0.0)")
     code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
     code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
     code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
@@ -462,11 +473,30 @@ def _pass2(code, ints, rows, traces: bool):
                  "t_ill[c0 + k, t] = not good"]
         for p in range(n_pin):
             lines += [f"t_force[c0 + k, t, {p}, {j}] = -{_s(lam[2 * p + j])}" for j in range(2)]
+        lines += acc_lines
+        code.lines += [code.indent + "    " + line for line in lines]
+
+
+def _pin_sums(code, ints, rows, traces: bool):
+    """Every pin's per-angle sums (peak force, the force sum over the good angles, the pins' accumulators) at one
+    angle, in a lane loop of their own after pass 2's, from the ring slot Ot (every pin's force, then every
+    body's φ̇ and the angle's good flag). In pass 2's loop they made it touch so many scratch rows that it ran
+    about 2.3 times as long for Jansen's leg (no longer vectorised, it seems)."""
+    n_body, n_pin = len(ints["body_first"]), len(ints["pins"])
+    forces = [code.let(f"Ot[{(n_body + p) * LANES} + k]") for p in range(n_pin)]
+    phi = [(None, code.let(f"Ot[{(n_body + n_pin + b) * LANES} + k]"), None) for b in range(n_body)]
+    code.put(f"good = Ot[{(2 * n_body + n_pin) * LANES} + k] > 0.5")
+    for p, f in enumerate(forces):
+        _acc(code, fast_core.FPEAK, f"max({{a}}, {f})")
+        _acc(code, FSUM + p, f"{{a}} + sel(good, {f}, 0.0)")
+    lines = _accumulate(code, Angle(ints, rows, [], phi, forces), rows["acc"], traces, "pin")
+    if lines:
+        code.put("if ok[c0 + k]:")
         code.lines += [code.indent + "    " + line for line in lines]
 
 
 def _pin_step(code, ints, rows, prev, now, f_prev, f_now):
-    """fast_batch._wear's update for the angle pair (prev, now) of every pin, on its accumulator rows.
+    """The wear sums' update for the angle pair (prev, now) of every pin, on its accumulator rows.
 
     ``prev(b)``/``now(b)`` give body b's angle at the two angles, ``f_prev(p)``/``f_now(p)`` pin p's force."""
     for p, (_point, a, b) in enumerate(ints["pins"]):
@@ -483,7 +513,7 @@ def _pin_step(code, ints, rows, prev, now, f_prev, f_now):
 
 
 def _pair(code, ints, rows):
-    """One angle pair's update of every pin's wear sums (fast_batch._wear's inner loop), from ring slots Op, Ot."""
+    """One angle pair's update of every pin's wear sums, from ring slots Op, Ot."""
     n_body = len(ints["body_first"])
 
     def slot(name, row):
@@ -493,34 +523,170 @@ def _pair(code, ints, rows):
 
 
 def _outputs(code, ints, rows):
-    """Every pin's summaries of a design that assembles (the end of fast_batch._wear)."""
+    """Every pin's summaries of a design that assembles."""
     code.put("if ok[c0 + k]:")
     inner = _Code(code.indent + "    ", code.prefix + "i")
-    n_good = _load(inner, fast_batch.N_GOOD)
+    n_good = _load(inner, fast_core.N_GOOD)
     for p in range(len(ints["pins"])):
         row = rows["wear"] + 4 * p
         mean = inner.let(f"Wf[{(FSUM + p) * LANES} + k] / {n_good} if {n_good} > 0 else np.nan")
         rotation = _load(inner, row)
-        inner.put(f"per_pin[c0 + k, 0, {p}] = {rotation}")
-        inner.put(f"per_pin[c0 + k, 1, {p}] = math.floor(Wf[{(row + 1) * LANES} + k] / {2 * math.pi!r} + 0.5)")
-        inner.put(f"per_pin[c0 + k, 2, {p}] = {mean}")
-        inner.put(f"per_pin[c0 + k, 3, {p}] = Wf[{(row + 3) * LANES} + k]")
-        inner.put(f"per_pin[c0 + k, 4, {p}] = wear_k * {mean} * {rotation} * r_pin")
-        inner.put(f"per_pin[c0 + k, 5, {p}] = wear_k * r_pin * Wf[{(row + 2) * LANES} + k]")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_ROTATION}, {p}] = {rotation}")
+        turns = f"math.floor(Wf[{(row + 1) * LANES} + k] / {2 * math.pi!r} + 0.5)"
+        inner.put(f"per_pin[c0 + k, {fast_core.P_NET_TURNS}, {p}] = {turns}")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_MEAN_FORCE}, {p}] = {mean}")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_PEAK_FORCE}, {p}] = Wf[{(row + 3) * LANES} + k]")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_WEAR_MEAN}, {p}] = wear_k * {mean} * {rotation} * r_pin")
+        inner.put(f"per_pin[c0 + k, {fast_core.P_WEAR_EXACT}, {p}] = wear_k * r_pin * Wf[{(row + 2) * LANES} + k]")
+    _accumulator_outputs(inner, ints, rows["acc"], n_good)
     code.lines += inner.lines
 
 
 def _pass1(code, ints, rows, traces: bool):
     """Statements of one crank angle of pass 1: positions, the worst step margin, the foot's height range."""
-    worst = [_load(code, fast_batch.WORST)]
+    worst = [_load(code, fast_core.WORST)]
     margins = [] if traces else None
     P, _, _ = _kinematics(code, ints, rows, False, worst, margins)
     for n, m in enumerate(margins or ()):
         code.put(f"t_marg[c0 + k, t, {n}] = {_s(m)}")
-    code.put(f"Wf[{fast_batch.WORST * LANES} + k] = {worst[0]}")
+    code.put(f"Wf[{fast_core.WORST * LANES} + k] = {worst[0]}")
     yf = P[int(ints["foot"][0])][1]
-    _acc(code, fast_batch.LO, f"min({{a}}, {yf})")
-    _acc(code, fast_batch.HI, f"max({{a}}, {yf})")
+    _acc(code, fast_core.LO, f"min({{a}}, {yf})")
+    _acc(code, fast_core.HI, f"max({{a}}, {yf})")
+
+
+# ------------------------------------------------------------------------------ per-angle accumulators
+class Angle(NamedTuple):
+    """What an accumulator's per-angle value is built from, at one crank angle of pass 2 (names or constants)."""
+
+    ints: dict  # the plan's integer tables
+    rows: dict  # the scratch rows of :func:`source`
+    P: list  # every point's position (x, y)
+    phi: list  # every body's (φ, φ̇, φ̈)
+    force: list  # every pin's force magnitude |F| [N]
+
+
+@dataclass(frozen=True)
+class Accumulator:
+    """One per-angle quantity of the generated kernels, what is kept of it over the cycle, and its reference.
+
+    ``value(code, at, i)`` writes the statements of its value for item i (a circle step's index, or a pin) at
+    one angle (:class:`Angle`) and returns its name. Each of ``reductions`` is ``(summary name, how)``: ``"max"``
+    over every angle (the value is >= 0: it starts at 0) or ``"mean_good"``, the sum over the good
+    (not ill-conditioned) angles divided by their number, as the mean pin force. ``finish`` (numpy, in
+    :func:`linkwear.fast.run`) maps the kept values and the trace to the quantity; ``total`` is ``(name, numpy
+    function(mechanism, values))`` of the first reduction's per-item values, per design. ``trace`` names the per-angle trace
+    (n_design, n_theta, n_item), written by the trace kernel. ``reference`` is the numpy function it agrees with.
+    """
+
+    scope: str  # "circle" (every circle step) or "pin"
+    value: Callable
+    reductions: tuple
+    trace: str | None
+    reference: str
+    finish: Callable | None = None
+    total: tuple | None = None
+
+
+def _cos_transmission(code, at, n):
+    """|cos μ| of circle step n: cos μ = (X - P1)·(X - P2) / (r1 r2), X the placed point, P1, P2 its parents."""
+    i1, i2, o = (int(v) for v in at.ints["step_p"][n])
+    r1, r2 = _load(code, at.rows["steps"] + 2 * n), _load(code, at.rows["steps"] + 2 * n + 1)
+    (x, y), (x1, y1), (x2, y2) = at.P[o], at.P[i1], at.P[i2]
+    ax, ay, bx, by = code.sub(x, x1), code.sub(y, y1), code.sub(x, x2), code.sub(y, y2)
+    return code.let(f"abs(({_s(ax)} * {_s(bx)} + {_s(ay)} * {_s(by)}) / ({r1} * {r2}))")
+
+
+def _pressure_velocity(code, at, p):
+    """p·v of pin p: |F| / (2 r_pin L_pin) times r_pin |Δφ̇|, Δφ̇ = φ̇ of its first body minus its second's."""
+    _point, a, b = (int(v) for v in at.ints["pins"][p])
+    rate = code.sub(at.phi[a][1] if a >= 0 else 0.0, at.phi[b][1] if b >= 0 else 0.0)
+    return code.let(f"{at.force[p]} / (2.0 * r_pin * pin_len) * (r_pin * abs({_s(rate)}))")
+
+
+def _folded(cos_mu):
+    return np.arccos(np.minimum(cos_mu, 1.0))  # arccos falls: the largest |cos μ| is the smallest angle
+
+
+ACCUMULATORS = (
+    Accumulator("circle", _cos_transmission, (("transmission_angle_min_steps", "max"),), "transmission_angle",
+                "linkwear.kinematics.transmission_angle", finish=_folded,
+                total=("transmission_angle_min", kinematics.smallest_joint_angle)),
+    Accumulator("pin", _pressure_velocity, (("pv_peak", "max"), ("pv_mean", "mean_good")), "pressure_velocity",
+                "linkwear.wear.pressure_velocity"),
+)  # fmt: skip
+"""The per-angle accumulators of the generated kernels: adding a gait metric or a wear form to the fast path is
+an entry here (its value at one angle, what is kept), beside its reference function."""
+
+
+def _items(ints, scope: str) -> list:
+    if scope == "circle":
+        return [n for n, kind in enumerate(ints["step_kind"]) if kind == 0]
+    return list(range(len(ints["pins"])))
+
+
+def accumulator_layout(ints) -> tuple[dict, dict]:
+    """Where the accumulators' outputs sit: {summary name: (first column, count, finish)} in ``acc_out``, and
+    {trace name: (first column, count, finish)} in ``t_acc``; the columns of the summaries are the order of the
+    scratch rows after the wear sums."""
+    summaries, traces, col, t_col = {}, {}, 0, 0
+    for entry in ACCUMULATORS:
+        n_item = len(_items(ints, entry.scope))
+        for name, _how in entry.reductions:
+            summaries[name] = (col, n_item, entry.finish)
+            col += n_item
+        if entry.trace:
+            traces[entry.trace] = (t_col, n_item, entry.finish)
+            t_col += n_item
+    return summaries, traces
+
+
+def _placed(ints, first_row: int) -> list:
+    """Every accumulator with its first scratch row and its first trace column."""
+    out, row, t_col = [], first_row, 0
+    for entry in ACCUMULATORS:
+        n_item = len(_items(ints, entry.scope))
+        out.append((entry, row, t_col))
+        row += n_item * len(entry.reductions)
+        t_col += n_item if entry.trace else 0
+    return out
+
+
+def _accumulate(code, at, first_row: int, traces: bool, scope: str) -> list:
+    """Statements of the accumulators of one scope at one angle of pass 2; returns the trace-writing lines.
+
+    The circle steps' are written right after the kinematics and the pins' after the forces, so that what they
+    read is fresh (the loop keeps fewer values alive); a circle step's value cannot use ``good``."""
+    lines = []
+    for entry, row, t_col in _placed(at.ints, first_row):
+        if entry.scope != scope:
+            continue
+        values = [entry.value(code, at, i) for i in _items(at.ints, entry.scope)]
+        for _name, how in entry.reductions:
+            for v in values:
+                _acc(code, row, f"max({{a}}, {v})" if how == "max" else f"{{a}} + sel(good, {v}, 0.0)")
+                row += 1
+        if entry.trace and traces:
+            lines += [f"t_acc[c0 + k, t, {t_col + j}] = {v}" for j, v in enumerate(values)]
+    return lines
+
+
+def _accumulator_outputs(inner, ints, first_row: int, n_good: str):
+    """Every accumulator's kept values of a design that assembles, into its ``acc_out`` columns."""
+    row = first_row
+    for entry in ACCUMULATORS:
+        for _name, how in entry.reductions:
+            for _i in _items(ints, entry.scope):
+                kept = f"Wf[{row * LANES} + k]"
+                if how == "mean_good":
+                    kept = f"{kept} / {n_good} if {n_good} > 0 else np.nan"
+                inner.put(f"acc_out[c0 + k, {row - first_row}] = {kept}")
+                row += 1
+
+
+def accumulator_rows(ints) -> int:
+    """The number of scratch rows (and ``acc_out`` columns) of the accumulators."""
+    return sum(len(_items(ints, e.scope)) * len(e.reductions) for e in ACCUMULATORS)
 
 
 # ------------------------------------------------------------------------------------------------ source
@@ -575,11 +741,9 @@ def _lowered(name: str, code: _Code, lowered: bool) -> tuple[str, str]:
 _FUNCTION = '''
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, first, pins, foot,
-           nz, blk_ptr, blk_rows, blk_cols, in_ptr, ins, off_ptr, offs, pv_ptr, pv, tg_ptr, tg, cl_ptr, cl,
-           rem_ptr, rem, n_body, ok, scal, per_pin, zero_ptr, zero, {trace_args}start, stop):
+def {name}({args}):
     n_t = theta.shape[0]
-    omega, load, grav, wear_k, r_pin = consts[0], consts[1], consts[2], consts[4], consts[5]
+    omega, load, grav, wear_k, r_pin, pin_len = consts[0], consts[1], consts[2], consts[4], consts[5], consts[8]
     direction, phase = crank_f[0], crank_f[1]
 {signs}
     CS, SN = np.empty(n_t), np.empty(n_t)
@@ -588,9 +752,10 @@ def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
     W = np.empty(({n_rows}, LANES))
     Wf = W.reshape({n_rows} * LANES)
     S = W[:{n_s}]
+    FL = np.empty((2, LANES))  # the foot load in stance and out of it, at this angle
     OUT = np.empty((n_t, 3 * LANES))  # energy, crank power and load power at every angle
     O3 = OUT.reshape((n_t, 3, LANES))
-    RING = np.empty((3, {n_ring} * LANES))  # φ of every body, then every pin's force
+    RING = np.empty((3, {n_ring} * LANES))  # φ of every body, every pin's force, every body's φ̇, good
     P, V, A = np.empty(({n_pt}, 2, LANES)), np.empty(({n_pt}, 2, LANES)), np.empty(({n_pt}, 2, LANES))
     for c0 in range(start, stop, LANES):
         nk = min(LANES, stop - c0)
@@ -614,7 +779,11 @@ def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
                 c, s = CS[t], SN[t]
                 Et = OUT[t]
                 for k in range(nk):
+                    FL[0, k], FL[1, k] = fl_on[(c0 + k) * fl_d, t], fl_off[(c0 + k) * fl_d, t]
+                for k in range(nk):
 {pass2}
+                for k in range(nk):
+{sums}
             if t > 0:
                 Op = RING[_slot(t - 1)]
                 for k in range(nk):
@@ -625,16 +794,27 @@ def {name}(theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp
         _summaries(c0, nk, n_t, consts, ok, scal, S, O3[:, 0], O3[:, 1], O3[:, 2])
 '''
 
-TRACE_ARGS = "t_pos, t_vel, t_marg, t_stance, t_force, t_torque, t_energy, t_ill"
-"""The trace arrays that ``kernel_traces`` takes after fast_batch.kernel's arguments (see linkwear.fast.run)."""
+TRACE_NAMES = {"t_pos": "pos", "t_vel": "vel", "t_marg": "step_margin", "t_stance": "stance", "t_force": "pin_force",
+               "t_torque": "crank_torque", "t_energy": "energy_torque", "t_ill": "ill", "t_acc": "accumulators"}
+"""The trace arrays that ``kernel_traces`` takes after ``kernel``'s arguments, in order, and the names
+:func:`linkwear.fast.run` gives them (``accumulators``: the :data:`ACCUMULATORS`' traces side by side)."""
+TRACE_ARGS = ", ".join(TRACE_NAMES)
+
+
+def _signature(name: str, traces: bool) -> str:
+    """The kernel's arguments (:data:`linkwear.fast_core.KERNEL_ARGS`, the traces, start and stop), wrapped."""
+    names = list(fast_core.KERNEL_ARGS) + (TRACE_ARGS.split(", ") if traces else []) + ["start", "stop"]
+    lines = textwrap.wrap(", ".join(names), 110 - len(name), break_on_hyphens=False)
+    return ("\n" + " " * (len(name) + 5)).join(lines)
 
 
 def source(ints: dict, lowered: bool = True) -> str:
     """The kernel module's source for a plan's integer tables (every plan is covered).
 
-    The module holds ``kernel`` (summaries; fast_batch.kernel's arguments) and ``kernel_traces`` (the same, with
-    the :data:`TRACE_ARGS` arrays before start and stop). The trace variant runs pass 2 for every chunk, so that
-    designs that do not assemble still get their motion, and writes the per-angle values as it goes."""
+    The module holds ``kernel`` (summaries; the arguments built in :func:`linkwear.fast.run`) and
+    ``kernel_traces`` (the same, with the :data:`TRACE_ARGS` arrays before start and stop). The trace variant
+    runs pass 2 for every chunk, so that designs that do not assemble still get their motion, and writes the
+    per-angle values as it goes."""
     n_pin, n_body, n_bar = len(ints["pins"]), len(ints["body_first"]), len(ints["bars"])
     r_mass, r_inertia, r_bar, n_s = scratch_rows(n_pin, n_body, n_bar)
     n_ground, n_step = len(ints["ground"]), len(ints["step_kind"])
@@ -642,7 +822,8 @@ def source(ints: dict, lowered: bool = True) -> str:
     rows["radius"] = rows["ground"] + 2 * n_ground
     rows["steps"] = rows["radius"] + 1
     rows["wear"] = rows["steps"] + 2 * n_step  # per pin: rotation, net rotation, ∮ F |dφ|, peak force
-    n_rows = rows["wear"] + 4 * n_pin
+    rows["acc"] = rows["wear"] + 4 * n_pin  # the accumulators' kept values (:data:`ACCUMULATORS`)
+    n_rows = rows["acc"] + accumulator_rows(ints)
     copy = _Code(" " * 12)
     for g in range(n_ground):
         for j in range(2):
@@ -662,7 +843,7 @@ def source(ints: dict, lowered: bool = True) -> str:
         bodies += body
     shared = dict(
         signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass", n_rows=n_rows, n_s=n_s,
-        n_pt=n_ground + 1 + n_step, n_pin=n_pin, n_ring=n_body + n_pin, **calls,
+        n_pt=n_ground + 1 + n_step, n_pin=n_pin, n_ring=2 * n_body + n_pin + 1, **calls,
     )  # fmt: skip
     text = _HEADER.format(lanes=LANES) + "\n\n# kernels\n"
     for name, traces in (("kernel", False), ("kernel_traces", True)):
@@ -672,9 +853,12 @@ def source(ints: dict, lowered: bool = True) -> str:
         tag = "_t" if traces else ""
         body1, call1 = _lowered("_pass1" + tag, one, lowered)
         body2, call2 = _lowered("_pass2" + tag, two, lowered)
-        bodies += body1 + body2
+        three = _Code(" " * 20, "r")
+        _pin_sums(three, ints, rows, traces)
+        body3, call3 = _lowered("_sums" + tag, three, lowered)
+        bodies += body1 + body2 + body3
         text += _FUNCTION.format(
-            name=name, trace_args=TRACE_ARGS + ", " if traces else "", pass1=call1, pass2=call2,
+            name=name, args=_signature(name, traces), pass1=call1, pass2=call2, sums=call3,
             setup="_setup" if traces else "if not _setup",
             skip="" if traces else ":\n            continue", **shared,
         )  # fmt: skip
@@ -686,7 +870,7 @@ _KERNELS: dict = {}
 
 
 def batch_kernel(plan):
-    """The generated batch kernel for a plan (same arguments as fast_batch.kernel), or None if not covered."""
+    """The generated batch kernel for a plan (arguments as built in :func:`linkwear.fast.run`), or None."""
     found = module(plan)
     return None if found is None else found.kernel
 
@@ -723,13 +907,13 @@ def _import(text: str):
 
     The file is imported only if it is a regular file that this user owns, that nobody else can write, and whose
     text is exactly ``text``; anything else is replaced first. numba's cache files for the module live in the
-    same folder (:func:`linkwear.fast.numba_cache_in`), cleaned of entries linkwear did not write."""
+    same folder (:func:`linkwear.fast_core.numba_cache_in`), cleaned of entries linkwear did not write."""
     digest = hashlib.sha256((text + _stamp()).encode()).hexdigest()[:20]
     if digest in _MODULES:
         return _MODULES[digest]
     name = f"linkwear_kernel_{digest}"
     folder = cache_dir()
-    fast.clean(folder)
+    fast_core.clean(folder)
     path = folder / f"{name}.py"
     if not _written_by_us(path, text):  # absent, altered since written, or not ours
         handle, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
@@ -744,7 +928,7 @@ def _import(text: str):
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
-    with fast.numba_cache_in(folder):
+    with fast_core.numba_cache_in(folder):
         spec.loader.exec_module(module)
     module.__linkwear_lines__ = text.count("\n") + text.count("\\n")  # with the statements of the bodies
     _MODULES[digest] = module
@@ -753,7 +937,7 @@ def _import(text: str):
 
 def _written_by_us(path: Path, text: str) -> bool:
     """Whether ``path`` is a regular file of this user's, that nobody else can write, holding ``text``."""
-    if path.is_symlink() or not path.is_file() or fast.not_private(path):
+    if path.is_symlink() or not path.is_file() or fast_core.not_private(path):
         return False
     try:
         return path.read_text(encoding="utf-8") == text
@@ -769,7 +953,7 @@ def _stamp() -> str:
     if not _STAMP:
         import numba
 
-        parts = [Path(m.__file__).read_bytes() for m in (fast_batch, sys.modules[__name__], fast_ir)]
+        parts = [Path(m.__file__).read_bytes() for m in (fast_core, fast_batch, sys.modules[__name__], fast_ir)]
         parts.append(numba.__version__.encode())
         _STAMP.append(hashlib.sha256(b"\0".join(parts)).hexdigest())
     return _STAMP[0]
@@ -794,8 +978,8 @@ def compile_seconds(plan) -> float:
 
 
 def cache_dir() -> Path:
-    """The private folder of generated kernels (:func:`linkwear.fast.cache_folder`); OSError if there is none."""
-    folder = fast.cache_folder()
+    """The private folder of generated kernels (:func:`linkwear.fast_core.cache_folder`); OSError if there is none."""
+    folder = fast_core.cache_folder()
     if folder is None:
         raise OSError("no private folder for linkwear's generated kernels (set LINKWEAR_CACHE_DIR)")
     return folder

@@ -201,12 +201,20 @@ def joint_steps(mechanism: Mechanism) -> np.ndarray:
                      for s in mechanism.steps if s.kind == "circle"], dtype=bool)  # fmt: skip
 
 
+def smallest_joint_angle(mechanism: Mechanism, per_step) -> np.ndarray:
+    """The smallest transmission angle of a design's joints, shape (n_design,) [rad], from the minima per circle
+    step (n_design, n_circle_step) of :func:`transmission_angle`: the corners of rigid bodies (:func:`joint_steps`)
+    do not count; π/2 where no step places a joint. (Its fast twin: ``fast_codegen.ACCUMULATORS``' total.)"""
+    return np.min(per_step[:, joint_steps(mechanism)], axis=1, initial=np.pi / 2)
+
+
 def transmission_angle(mechanism: Mechanism, lengths, pos) -> np.ndarray:
     """The transmission angle of every circle step at every angle, folded to [0, π/2] [rad].
 
     μ is the angle at the placed point X between its two links to the parents P1 and P2: cos μ = (X - P1)·(X - P2)
     / (r1 r2), with r1, r2 the links' lengths. A link pair transmits force worst where μ nears 0 or π (a dead
     point, where the margin nears 0), so the angle reported is min(μ, π - μ) = arccos |cos μ|.
+    Fast twin: the ``transmission_angle`` entry of :data:`linkwear.fast_codegen.ACCUMULATORS`.
 
     Parameters
     ----------
