@@ -21,14 +21,14 @@ import pytest
 from linkwear import Settings, evaluate, load_mechanism
 
 N_DESIGN = 40
-RUN = """
+RUN = f"""
 import json, numpy as np
 from linkwear import Settings, evaluate, load_mechanism
 m = load_mechanism("fourbar")
-L = m.default_lengths() * (1 + 0.01 * np.random.default_rng(7).standard_normal(({n}, m.n_lengths)))
+L = m.default_lengths() * (1 + 0.01 * np.random.default_rng(7).standard_normal(({N_DESIGN}, m.n_lengths)))
 ev = evaluate(m, L, settings=Settings(method="fast", angles=90), traces=False)
 print(json.dumps([float(x) for x in ev.wear_total_exact]))
-""".format(n=N_DESIGN)
+"""
 
 
 class _Planted:

@@ -44,9 +44,8 @@ import shutil
 import sys
 import tomllib
 
-import pytest
-
 import docrun
+import pytest
 from docrun import ROOT
 
 DOCS = docrun.doc_files()

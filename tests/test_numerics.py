@@ -259,7 +259,8 @@ def test_a_downstream_step_failing_between_grid_angles_is_found(jansen, method, 
 
 # Jansen paper mode at 361 angles, a design at the edge: at grid angle 193 step J5 has a sampled minimum
 # (5.7e-4, 1.1e-4, 3.9e-3) while J4 is the smallest margin at both neighbours, so the smallest margin shows no
-# curvature there; J5 dips below zero from 191.8 deg, deepest at 192.1 deg. Found only by following each step's own sampled minima.
+# curvature there; J5 dips below zero from 191.8 deg, deepest at 192.1 deg. Found only by following each step's
+# own sampled minima.
 MASKED_DIP_MM = [36.892022674929144, 41.63843676481992, 38.747812762211474, 40.40357040044239, 54.86318969143537,
                  39.15048255269196, 36.79511329003631, 66.21527094640915, 49.046850306129734, 49.49324310317624,
                  61.461991410939575, 7.8881947906723395, 14.998945436646585]  # fmt: skip

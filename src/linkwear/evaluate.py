@@ -660,6 +660,11 @@ _DENSE_FIELDS = (
 )  # fmt: skip
 
 
+FAST_TRACES = ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque", "energy_torque", "ill",
+               "transmission_angle", "pressure_velocity")  # fmt: skip
+"""The traces the fast path gives (cond is the dense path's alone)."""
+
+
 def _fast(mech, lengths, mode, settings, traces, foot_load=None) -> dict:
     """The fast path (:mod:`linkwear.fast`); designs with an ill-conditioned angle, or near a lock-up where the
     fast path's pivot test is not conclusive (:data:`linkwear.fast.COND_MARGIN`), are redone densely."""
@@ -675,8 +680,7 @@ def _fast(mech, lengths, mode, settings, traces, foot_load=None) -> dict:
     out["cond_max"] = np.full(ok.size, np.nan)
     out["n_ill"] = np.where(ok, summary["n_ill"], 0).astype(np.int64)
     if traces:
-        out.update({k: trace[k] for k in ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque",
-                                          "energy_torque", "ill", "transmission_angle", "pressure_velocity")})  # fmt: skip
+        out.update({k: trace[k] for k in FAST_TRACES})
         out["cond"] = np.full(trace["crank_torque"].shape, np.nan)
     redo = np.flatnonzero(summary["dense"])  # an ill angle, or a pivot test that is not conclusive
     if redo.size:

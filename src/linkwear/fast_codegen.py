@@ -574,9 +574,9 @@ class Accumulator:
     one angle (:class:`Angle`) and returns its name. Each of ``reductions`` is ``(summary name, how)``: ``"max"``
     over every angle (the value is >= 0: it starts at 0) or ``"mean_good"``, the sum over the good
     (not ill-conditioned) angles divided by their number, as the mean pin force. ``finish`` (numpy, in
-    :func:`linkwear.fast.run`) maps the kept values and the trace to the quantity; ``total`` is ``(name, numpy
-    function(mechanism, values))`` of the first reduction's per-item values, per design. ``trace`` names the per-angle trace
-    (n_design, n_theta, n_item), written by the trace kernel. ``reference`` is the numpy function it agrees with.
+    :func:`linkwear.fast.run`) maps the kept values and the trace to the quantity; ``total`` is ``(name,
+    function(mechanism, values))`` of the first reduction's per-item values, per design. ``trace`` names the
+    per-angle trace (n_design, n_theta, n_item), written by the trace kernel. ``reference`` is the numpy function it agrees with.
     """
 
     scope: str  # "circle" (every circle step) or "pin"

@@ -11,7 +11,6 @@ from ..evaluate import MAX_LOAD_N, SPEED_RANGE_REV_S, Settings
 from ..execution import DEFAULT_CHUNK, Executor
 from ..units import rev_s_to_rad_s
 
-
 PARAMETER_FLAGS = {
     "angles": "--angles",
     "load": "--load",

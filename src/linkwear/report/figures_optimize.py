@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import figures
 from ..studies.optimize.criteria import hypervolume
+from . import figures
 
 _SEED_MARKERS = ("o", "s", "^", "v", "D", "P", "X", "<", ">")
 

@@ -12,7 +12,6 @@ checkpoints. A resumed run gives the same ``summary.json`` as an uninterrupted o
 from __future__ import annotations
 
 import os
-
 from datetime import UTC, datetime
 from pathlib import Path
 
