@@ -145,8 +145,10 @@ def main(argv=None):
     print(f"  single design   {single['median']:10.2f} ms")
     print(f"  peak memory     {peak:10.0f} MB")
     if pyl is not None:
-        print(f"  pylinkage {pyl['version']} kinematics only {pyl['median']:10.0f} trajectories/s "
-              f"(linkwear full evaluation / pylinkage kinematics = {result['fast_over_pylinkage']:.2f})")  # fmt: skip
+        print(
+            f"  pylinkage {pyl['version']} kinematics only {pyl['median']:10.0f} trajectories/s "
+            f"(linkwear full evaluation / pylinkage kinematics = {result['fast_over_pylinkage']:.2f})"
+        )
 
 
 if __name__ == "__main__":

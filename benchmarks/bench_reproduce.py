@@ -82,8 +82,12 @@ def _watch(child) -> int | None:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="the --quick recipe instead of the paper's settings")
-    parser.add_argument("--workers", type=int, default=None,
-                        help="worker processes (default: none, as `linkwear reproduce` runs by default)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes (default: none, as `linkwear reproduce` runs by default)",
+    )
     parser.add_argument("--out", default=None, help="output folder (default: a temporary folder, then removed)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -100,9 +104,11 @@ def main(argv=None):
     tree = result["peak_rss_process_tree_MB"]
     largest = result["peak_rss_largest_process_MB"]
     workers = "serial" if (args.workers or 0) <= 1 else f"{args.workers} workers"
-    print(f"linkwear reproduce ({'quick' if args.quick else 'full'} settings, {workers}, "
-          f"{result['cpus']} CPUs): {result['wall_s']:.1f} s wall; peak RSS {largest:.0f} MB (largest process)"
-          + ("" if tree is None else f", {tree:.0f} MB (whole process tree)"))  # fmt: skip
+    print(
+        f"linkwear reproduce ({'quick' if args.quick else 'full'} settings, {workers}, "
+        f"{result['cpus']} CPUs): {result['wall_s']:.1f} s wall; peak RSS {largest:.0f} MB (largest process)"
+        + ("" if tree is None else f", {tree:.0f} MB (whole process tree)")
+    )
     for name, seconds in result["stages_s"].items():
         print(f"  {name:<28} {seconds:8.1f} s")
     print("  verdicts: " + ", ".join(f"{n} {v}" for v, n in result["verdict_counts"].items()))

@@ -76,8 +76,14 @@ def run(args) -> dict:
         described = {name: ex.describe() for name, ex in executors.items()}
     ref = outputs["serial"]
     results = {name: _figures(args.batch, times[name], described[name], outputs[name], ref) for name in BACKENDS}
-    return {"batch": args.batch, "angles": args.angles, "repeat": args.repeat, "cpus": os.cpu_count(),
-            "load_average_1min": os.getloadavg()[0], "backends": results}  # fmt: skip
+    return {
+        "batch": args.batch,
+        "angles": args.angles,
+        "repeat": args.repeat,
+        "cpus": os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0],
+        "backends": results,
+    }
 
 
 def _figures(batch, times, described, out, ref) -> dict:
@@ -105,9 +111,14 @@ class _executor:
         if self.name == "dask":
             from distributed import LocalCluster
 
-            self.cluster = LocalCluster(n_workers=self.args.workers, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=None,
-                                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})  # fmt: skip
+            self.cluster = LocalCluster(
+                n_workers=self.args.workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            )
             return Executor("dask", scheduler=self.cluster.scheduler_address, chunk_size=chunk)
         return Executor("serial", chunk_size=chunk)
 
@@ -130,12 +141,16 @@ def main(argv=None):
     if args.json:
         print(json.dumps(result, indent=2))
         return
-    print(f"batch of {args.batch} Jansen designs at {args.angles} angles, median of {args.repeat} "
-          f"(load average {result['load_average_1min']:.1f} on {result['cpus']} CPUs):")  # fmt: skip
+    print(
+        f"batch of {args.batch} Jansen designs at {args.angles} angles, median of {args.repeat} "
+        f"(load average {result['load_average_1min']:.1f} on {result['cpus']} CPUs):"
+    )
     for name, r in result["backends"].items():
         workers, same = r["executor"]["workers"], r["identical_to_serial"]
-        print(f"  {name:16s} {r['designs_per_s']:8.0f} designs/s (min {r['designs_per_s_min']:.0f}, max "
-              f"{r['designs_per_s_max']:.0f}); {workers} worker(s), identical to serial: {same}")  # fmt: skip
+        print(
+            f"  {name:16s} {r['designs_per_s']:8.0f} designs/s (min {r['designs_per_s_min']:.0f}, max "
+            f"{r['designs_per_s_max']:.0f}); {workers} worker(s), identical to serial: {same}"
+        )
 
 
 if __name__ == "__main__":

@@ -79,7 +79,7 @@ def blocks(doc: str, root: Path = ROOT) -> list:
             j += 1
         if j == len(lines):
             raise ValueError(f"{doc}:{i + 1}: unclosed code fence")
-        body = [line[len(indent):] if line.startswith(indent) else line for line in lines[i + 1 : j]]
+        body = [line[len(indent) :] if line.startswith(indent) else line for line in lines[i + 1 : j]]
         out.append(Block(doc, i + 1, lang, "\n".join(body) + "\n"))
         i = j + 1
     return out
@@ -167,8 +167,10 @@ def python_checks(source: str) -> tuple:
         comment = comment[1:].strip()
         if m := _SHAPE.match(comment):
             shape = tuple(int(v) for v in m.group(1).replace(" ", "").strip(",").split(","))
-            checks[node.lineno] = (f"assert __import__('numpy').shape({code.strip()}) == {shape!r}, "
-                                   f"({code.strip()!r}, __import__('numpy').shape({code.strip()}))")  # fmt: skip
+            checks[node.lineno] = (
+                f"assert __import__('numpy').shape({code.strip()}) == {shape!r}, "
+                f"({code.strip()!r}, __import__('numpy').shape({code.strip()}))"
+            )
         elif m := _NUMBER.match(comment):
             value = float(m.group(0))
             half = 0.5 * 10.0 ** -(len(m.group(1) or ""))
@@ -176,8 +178,9 @@ def python_checks(source: str) -> tuple:
                 mantissa, exponent = m.group(0).lower().split("e")
                 digits = len(mantissa.split(".")[1]) if "." in mantissa else 0
                 half = 0.5 * 10.0 ** (int(exponent) - digits)
-            checks[node.lineno] = (f"assert abs(({code.strip()}) - {value!r}) <= {half!r} * (1 + 1e-9), "
-                                   f"({code.strip()!r}, {code.strip()})")  # fmt: skip
+            checks[node.lineno] = (
+                f"assert abs(({code.strip()}) - {value!r}) <= {half!r} * (1 + 1e-9), ({code.strip()!r}, {code.strip()})"
+            )
     out = [checks.get(i + 1, line) for i, line in enumerate(lines)]
     return "\n".join(out) + "\n", len(checks)
 
@@ -313,8 +316,16 @@ def make_env(bin_dir: Path) -> dict:
 def run(command: str, cwd: Path, env: dict, shell: bool = True) -> subprocess.CompletedProcess:
     """Run ``command`` with bash (``-e -o pipefail`` when ``shell``), stdout and stderr merged as on a terminal."""
     args = ["bash", "-e", "-o", "pipefail", "-c", command] if shell else ["bash", "-c", command]
-    return subprocess.run(args, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                          timeout=COMMAND_TIMEOUT, start_new_session=True)  # fmt: skip
+    return subprocess.run(
+        args,
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        timeout=COMMAND_TIMEOUT,
+        start_new_session=True,
+    )
 
 
 class Servers:
@@ -327,8 +338,14 @@ class Servers:
         kind = shlex.split(line)[1]
         line += " --no-dashboard" if kind == "scheduler" else f" --host {LOOPBACK} --no-dashboard"
         log = open(self.cwd / f"server-{len(self.procs)}.log", "w")  # noqa: SIM115 (closed in stop)
-        proc = subprocess.Popen(["bash", "-c", "exec " + line], cwd=self.cwd, env=self.env, stdout=log,
-                                stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
+        proc = subprocess.Popen(
+            ["bash", "-c", "exec " + line],
+            cwd=self.cwd,
+            env=self.env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         self.procs.append((proc, log))
         if kind == "scheduler":
             self._wait_for_port(int(re.search(r"--port\s+(\d+)", line).group(1)), proc)

@@ -22,10 +22,20 @@ def test_evaluate_json_contract(capsys):
     assert code == 0
     record = json.loads(out)
     for key in (
-        "mechanism", "assembly", "angles", "assembles", "lengths_mm", "gait", "pins", "wear_total_mean_m3",
-        "wear_total_exact_m3", "crank_torque_peak_Nm", "crank_torque_cycle_integral_Nm_rad",
-        "energy_check_max_rel_diff", "cond_max",
-    ):  # fmt: skip
+        "mechanism",
+        "assembly",
+        "angles",
+        "assembles",
+        "lengths_mm",
+        "gait",
+        "pins",
+        "wear_total_mean_m3",
+        "wear_total_exact_m3",
+        "crank_torque_peak_Nm",
+        "crank_torque_cycle_integral_Nm_rad",
+        "energy_check_max_rel_diff",
+        "cond_max",
+    ):
         assert key in record, key
     assert set(record["gait"]) == {"duty", "step_mm", "clearance_mm", "flatness", "ripple"}
     assert [p["name"] for p in record["pins"]][6] == "G (c-ground)"
@@ -44,8 +54,21 @@ def test_evaluate_tables(capsys):
 
 
 def test_set_and_options(capsys):
-    code, out, _ = run(capsys, "evaluate", "--assembly", "paper", "--set", *OPTIMISED, "--json", "--speed", "2",
-                       "--load", "40", "--angles", "181")  # fmt: skip
+    code, out, _ = run(
+        capsys,
+        "evaluate",
+        "--assembly",
+        "paper",
+        "--set",
+        *OPTIMISED,
+        "--json",
+        "--speed",
+        "2",
+        "--load",
+        "40",
+        "--angles",
+        "181",
+    )
     record = json.loads(out)
     assert code == 0 and record["angles"] == 181 and record["lengths_mm"]["c"] == 48.3
     assert record["settings"]["speed_rev_s"] == 2.0 and record["settings"]["load_N"] == 40.0

@@ -47,8 +47,13 @@ def test_lowered_bodies_give_the_bits_of_the_python_statements(name, modes, fres
     # the spread leaves some designs that do not assemble: their NaNs must sit in the same places
     mech, lengths = _designs(name, n=140, spread=0.06, seed=11)
     s = Settings(method="fast", angles=61)
-    new = {m: (evaluate(mech, lengths, assembly=m, settings=s), evaluate(mech, lengths, assembly=m, settings=s,
-                                                                          traces=False)) for m in modes}  # fmt: skip
+    new = {
+        m: (
+            evaluate(mech, lengths, assembly=m, settings=s),
+            evaluate(mech, lengths, assembly=m, settings=s, traces=False),
+        )
+        for m in modes
+    }
     assert not new[modes[0]][0].assembles.all() and new[modes[0]][0].assembles.any()
     fresh.setattr(fast_codegen, "_KERNELS", {})
     fresh.setattr(fast_codegen, "source", functools.partial(fast_codegen.source, lowered=False))

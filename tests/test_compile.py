@@ -28,13 +28,20 @@ def test_single_design_work_never_compiles(tmp_path):
     # an empty cache folder: with the dense path for small batches nothing is generated or compiled at all
     cache = tmp_path / "cache"
     out = tmp_path / "k.png"
-    run = subprocess.run([sys.executable, "-m", "linkwear.cli", "draw", "klann", "--out", str(out)], env=_env(cache),
-                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    run = subprocess.run(
+        [sys.executable, "-m", "linkwear.cli", "draw", "klann", "--out", str(out)],
+        env=_env(cache),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     assert out.stat().st_size > 0
-    code = ("from linkwear import evaluate, load_mechanism; m = load_mechanism('strider'); "
-            "ev = evaluate(m, [m.default_lengths()] * 3); "
-            "print(ev.settings.method, bool(ev.assembles.all()))")  # fmt: skip
+    code = (
+        "from linkwear import evaluate, load_mechanism; m = load_mechanism('strider'); "
+        "ev = evaluate(m, [m.default_lengths()] * 3); "
+        "print(ev.settings.method, bool(ev.assembles.all()))"
+    )
     run = subprocess.run([sys.executable, "-c", code], env=_env(cache), capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == ["dense", "True"]
@@ -106,11 +113,15 @@ def chain_description(n: int) -> str:
     prev, prev_body = "K", "rocker"
     for i in range(1, n + 1):
         steps += f'[[steps]]\npoint = "P{i}"\nkind = "circle"\nfrom = ["{prev}", "G{i}"]\nradii = ["link", "link"]\n\n'
-        bodies += (f'[[bodies]]\nname = "a{i}"\nbars = [["{prev}", "P{i}"]]\n\n'
-                   f'[[bodies]]\nname = "b{i}"\nbars = [["G{i}", "P{i}"]]\n\n')  # fmt: skip
-        pins += (f'[[pins]]\nname = "{prev}-a{i}"\npoint = "{prev}"\nbodies = ["{prev_body}", "a{i}"]\n\n'
-                 f'[[pins]]\nname = "P{i}"\npoint = "P{i}"\nbodies = ["a{i}", "b{i}"]\n\n'
-                 f'[[pins]]\nname = "G{i}"\npoint = "G{i}"\nbodies = ["b{i}", "ground"]\n\n')  # fmt: skip
+        bodies += (
+            f'[[bodies]]\nname = "a{i}"\nbars = [["{prev}", "P{i}"]]\n\n'
+            f'[[bodies]]\nname = "b{i}"\nbars = [["G{i}", "P{i}"]]\n\n'
+        )
+        pins += (
+            f'[[pins]]\nname = "{prev}-a{i}"\npoint = "{prev}"\nbodies = ["{prev_body}", "a{i}"]\n\n'
+            f'[[pins]]\nname = "P{i}"\npoint = "P{i}"\nbodies = ["a{i}", "b{i}"]\n\n'
+            f'[[pins]]\nname = "G{i}"\npoint = "G{i}"\nbodies = ["b{i}", "ground"]\n\n'
+        )
         prev, prev_body = f"P{i}", f"b{i}"
     text = head + "[[steps]]" + rest
     text = text.replace("[[bodies]]", steps + "[[bodies]]", 1).replace("[[pins]]", bodies + "[[pins]]", 1)

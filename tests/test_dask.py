@@ -41,8 +41,14 @@ def optimised(jansen, reference):
 @pytest.fixture(scope="module")
 def cluster():
     loopback = {"dashboard_address": "127.0.0.1:0"}
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, scheduler_kwargs=loopback) as lc:  # fmt: skip
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        scheduler_kwargs=loopback,
+    ) as lc:
         yield lc
 
 
@@ -56,12 +62,17 @@ def _same_tolerance(a, b):
 def test_quick_studies_on_a_local_cluster_equal_serial_runs_bit_for_bit(jansen, cluster):
     config = opt.StudyConfig.quick(**OPT)
     base = jansen.default_lengths()
-    serial = (opt.run_optimization("jansen", assembly="paper", config=config, progress=False),
-              sens.sobol_study(jansen, base, **SOBOL), tol.tolerance(jansen, base, base, **TOL))  # fmt: skip
+    serial = (
+        opt.run_optimization("jansen", assembly="paper", config=config, progress=False),
+        sens.sobol_study(jansen, base, **SOBOL),
+        tol.tolerance(jansen, base, base, **TOL),
+    )
     with Executor("dask", scheduler=cluster.scheduler_address, chunk_size=8) as ex:
-        dask = (opt.run_optimization("jansen", assembly="paper", config=config, progress=False, executor=ex),
-                sens.sobol_study(jansen, base, executor=ex, **SOBOL),
-                tol.tolerance(jansen, base, base, executor=ex, **TOL))  # fmt: skip
+        dask = (
+            opt.run_optimization("jansen", assembly="paper", config=config, progress=False, executor=ex),
+            sens.sobol_study(jansen, base, executor=ex, **SOBOL),
+            tol.tolerance(jansen, base, base, executor=ex, **TOL),
+        )
     (o1, s1, t1), (o2, s2, t2) = serial, dask
     assert np.array_equal(o1.front.x, o2.front.x) and np.array_equal(o1.front.f, o2.front.f) and len(o1.front) > 0
     assert all(np.array_equal(a.history, b.history) for a, b in zip(o1.main.runs, o2.main.runs, strict=True))
@@ -76,12 +87,32 @@ def test_quick_studies_on_a_local_cluster_equal_serial_runs_bit_for_bit(jansen, 
 
 def test_the_cli_records_the_dask_backend_in_summary_json(cluster, tmp_path):
     design = ["b=40.5", "c=48.3", "d=38.2", "e=39.7", "f=45.6", "g=29.4", "h=49.5", "i=58.5", "j=57.6", "k=56.4"]
-    args = ["tolerance", "--assembly", "paper", "--design", *design, "--builds", "20", "--sigmas", "1", "--angles",
-            "30", "--out", str(tmp_path), "--scheduler", cluster.scheduler_address]  # fmt: skip
+    args = [
+        "tolerance",
+        "--assembly",
+        "paper",
+        "--design",
+        *design,
+        "--builds",
+        "20",
+        "--sigmas",
+        "1",
+        "--angles",
+        "30",
+        "--out",
+        str(tmp_path),
+        "--scheduler",
+        cluster.scheduler_address,
+    ]
     assert main(args) == 0
     executor = json.loads((tmp_path / "summary.json").read_text())["executor"]
-    assert executor == {"backend": "dask", "workers": 2, "threads": 2, "scheduler": cluster.scheduler_address,
-                        "chunk_size": DEFAULT_CHUNK}  # fmt: skip
+    assert executor == {
+        "backend": "dask",
+        "workers": 2,
+        "threads": 2,
+        "scheduler": cluster.scheduler_address,
+        "chunk_size": DEFAULT_CHUNK,
+    }
 
 
 # ------------------------------------------------------------------------- unreachable scheduler addresses
@@ -192,9 +223,25 @@ def test_an_http_server_as_scheduler_ends_in_one_line_and_exits_cleanly(tmp_path
                     break
             time.sleep(0.2)
         start = time.monotonic()
-        proc = subprocess.run([sys.executable, "-m", "linkwear.cli", "tolerance", "--quick", "--design", "b=40",
-                               "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "out")],
-                              capture_output=True, text=True, timeout=90, env=ENV)  # fmt: skip
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "linkwear.cli",
+                "tolerance",
+                "--quick",
+                "--design",
+                "b=40",
+                "--scheduler",
+                f"tcp://127.0.0.1:{port}",
+                "--out",
+                str(tmp_path / "out"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=90,
+            env=ENV,
+        )
         assert time.monotonic() - start < 60
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
         assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr
@@ -206,8 +253,9 @@ def test_an_http_server_as_scheduler_ends_in_one_line_and_exits_cleanly(tmp_path
 # --------------------------------------------------------------- a real scheduler, two workers, one killed
 def _spawn(args, log):
     """A subprocess in its own process group (so it and its children can be stopped together)."""
-    return subprocess.Popen([sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT, env=ENV,
-                            start_new_session=True)  # fmt: skip
+    return subprocess.Popen(
+        [sys.executable, "-m", *args], stdout=log, stderr=subprocess.STDOUT, env=ENV, start_new_session=True
+    )
 
 
 def _stop(proc, grace=10.0):
@@ -234,14 +282,44 @@ def real_cluster(directory, n_workers=2):
     logs, procs = [], []
     try:
         logs.append(open(directory / "scheduler.log", "w"))  # noqa: SIM115 - closed in finally
-        procs.append(_spawn(["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
-                             "--no-dashboard", "--dashboard-address", "127.0.0.1:0", "--idle-timeout", "120"],
-                            logs[-1]))  # fmt: skip
+        procs.append(
+            _spawn(
+                [
+                    "distributed.cli.dask_scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    str(port),
+                    "--no-dashboard",
+                    "--dashboard-address",
+                    "127.0.0.1:0",
+                    "--idle-timeout",
+                    "120",
+                ],
+                logs[-1],
+            )
+        )
         for i in range(n_workers):
             logs.append(open(directory / f"worker{i}.log", "w"))  # noqa: SIM115 - closed in finally
-            procs.append(_spawn(["distributed.cli.dask_worker", address, "--name", f"w{i}", "--nthreads", "1",
-                                 "--no-nanny", "--host", "127.0.0.1", "--no-dashboard", "--death-timeout", "30"],
-                                logs[-1]))  # fmt: skip
+            procs.append(
+                _spawn(
+                    [
+                        "distributed.cli.dask_worker",
+                        address,
+                        "--name",
+                        f"w{i}",
+                        "--nthreads",
+                        "1",
+                        "--no-nanny",
+                        "--host",
+                        "127.0.0.1",
+                        "--no-dashboard",
+                        "--death-timeout",
+                        "30",
+                    ],
+                    logs[-1],
+                )
+            )
         with distributed.Client(address, timeout="30s", set_as_default=False) as client:
             client.wait_for_workers(n_workers, timeout=60)
             names = {w["name"]: a for a, w in client.scheduler_info()["workers"].items()}
@@ -275,8 +353,7 @@ def test_a_study_survives_a_killed_worker_with_the_serial_numbers(jansen, optimi
     serial = tol.tolerance(jansen, optimised, jansen.default_lengths(), **kwargs)
     with real_cluster(tmp_path) as (address, procs, names):
         victim = procs[2]  # worker w1
-        with _KillsAWorker("dask", scheduler=address, chunk_size=8, victim=victim, address=names["w1"],
-                           after=4) as ex:  # fmt: skip
+        with _KillsAWorker("dask", scheduler=address, chunk_size=8, victim=victim, address=names["w1"], after=4) as ex:
             start = time.monotonic()
             survived = tol.tolerance(jansen, optimised, jansen.default_lengths(), executor=ex, **kwargs)
             assert time.monotonic() - start < 60
@@ -307,8 +384,26 @@ def _cli_exits_cleanly(address, tmp_path):
     """``linkwear tolerance --scheduler ADDRESS`` in a fresh process finishes and exits: no hang on close."""
     out = tmp_path / "cli"
     design = ["b=40.5", "c=48.3", "d=38.2", "e=39.7", "f=45.6", "g=29.4", "h=49.5", "i=58.5", "j=57.6", "k=56.4"]
-    cmd = [sys.executable, "-m", "linkwear.cli", "tolerance", "--assembly", "paper", "--design", *design,
-           "--builds", "20", "--sigmas", "1", "--angles", "30", "--out", str(out), "--scheduler", address]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "linkwear.cli",
+        "tolerance",
+        "--assembly",
+        "paper",
+        "--design",
+        *design,
+        "--builds",
+        "20",
+        "--sigmas",
+        "1",
+        "--angles",
+        "30",
+        "--out",
+        str(out),
+        "--scheduler",
+        address,
+    ]
     run = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=90, start_new_session=True)
     assert run.returncode == 0, run.stderr[-2000:]
     assert json.loads((out / "summary.json").read_text())["executor"]["workers"] == 1

@@ -114,8 +114,9 @@ def _adaptation(block):
 
 
 def _skipped(block):
-    return next((r for (doc, first), r in SKIPPED.items() if block.doc == doc and block.first_line.startswith(first)),
-                None)  # fmt: skip
+    return next(
+        (r for (doc, first), r in SKIPPED.items() if block.doc == doc and block.first_line.startswith(first)), None
+    )
 
 
 # ------------------------------------------------------------------------------------------ the rules hold
@@ -147,9 +148,12 @@ def test_data_blocks_parse():
 def test_shell_changes_are_as_documented():
     """The rule-based changes, on the doc's own patterns (so a change in the rules shows here)."""
     p = docrun.prepare_shell('pip install ".[verify]" && linkwear reproduce   # note\n', 4321)
-    assert p.script == ' true && linkwear reproduce --quick  # note\n' and p.pip_specs == [('".[verify]"', None)]
-    p = docrun.prepare_shell("dask scheduler --host scheduler-host --port 8786\n"
-                             "linkwear optimize --scheduler tcp://scheduler-host:8786 --quick\n", 4321)  # fmt: skip
+    assert p.script == " true && linkwear reproduce --quick  # note\n" and p.pip_specs == [('".[verify]"', None)]
+    p = docrun.prepare_shell(
+        "dask scheduler --host scheduler-host --port 8786\n"
+        "linkwear optimize --scheduler tcp://scheduler-host:8786 --quick\n",
+        4321,
+    )
     assert p.servers == ["dask scheduler --host 127.0.0.1 --port 4321"]
     assert "linkwear optimize --scheduler tcp://127.0.0.1:4321 --quick\n" in p.script and "8786" not in p.script
     assert docrun.non_loopback("--scheduler tcp://scheduler-host:8786") == ["scheduler-host"]
@@ -204,8 +208,10 @@ def test_doc_runs(doc, tmp_path):
                 proc = docrun.run(prepared.script, work, env)
                 output = proc.stdout
                 if proc.returncode != 0 or "Traceback" in output:
-                    problems.append(f"{block.where}: shell block exits {proc.returncode}:\n{prepared.script}\n"
-                                    f"{output[-4000:]}\n{servers.logs() if servers.procs else ''}")  # fmt: skip
+                    problems.append(
+                        f"{block.where}: shell block exits {proc.returncode}:\n{prepared.script}\n"
+                        f"{output[-4000:]}\n{servers.logs() if servers.procs else ''}"
+                    )
             else:
                 output = ""
                 for command, expected in docrun.console_commands(text):
@@ -214,8 +220,11 @@ def test_doc_runs(doc, tmp_path):
                     proc = docrun.run(prepared.script, work, env, shell=False)
                     output += proc.stdout
                     if "Traceback" in proc.stdout or not docrun.output_matches(expected, proc.stdout):
-                        problems.append(f"{block.where}: $ {command}\nthe doc shows:\n" + "\n".join(expected)
-                                        + f"\nlinkwear printed (exit {proc.returncode}):\n{proc.stdout[-4000:]}")
+                        problems.append(
+                            f"{block.where}: $ {command}\nthe doc shows:\n"
+                            + "\n".join(expected)
+                            + f"\nlinkwear printed (exit {proc.returncode}):\n{proc.stdout[-4000:]}"
+                        )
             if adapted and adapted[2] is not None:
                 problems += [f"{block.where}: {p}" for p in adapted[2](output, doc_text)]
     finally:
@@ -226,11 +235,14 @@ def test_doc_runs(doc, tmp_path):
 
 def _verified_instead(block, prepared) -> list:
     """Problems with what a block asks for but the test does not run: pip installs, the test suite, addresses."""
-    problems = [f"{block.where}: {p}" for spec, comment in prepared.pip_specs
-                for p in docrun.check_pip_spec(spec, comment)]  # fmt: skip
+    problems = [
+        f"{block.where}: {p}" for spec, comment in prepared.pip_specs for p in docrun.check_pip_spec(spec, comment)
+    ]
     problems += [f"{block.where}: .ci/run does not run {c!r}" for c in prepared.ci_commands if not docrun.ci_runs(c)]
-    problems += [f"{block.where}: address {h!r} is not loopback"
-                 for h in docrun.non_loopback(prepared.script + "\n".join(prepared.servers))]  # fmt: skip
+    problems += [
+        f"{block.where}: address {h!r} is not loopback"
+        for h in docrun.non_loopback(prepared.script + "\n".join(prepared.servers))
+    ]
     return problems
 
 
@@ -286,8 +298,9 @@ def test_template_fourbar_copies_the_builtin_fourbar():
 def test_install_lines_in_code_and_docs_name_real_extras():
     """Every `pip install` in the docs, the sources, the benchmarks and the examples that installs linkwear
     installs it from a clone ('.' or '.[EXTRA]') with an extra that pyproject.toml defines."""
-    files = [ROOT / d for d in DOCS] + [p for folder in ("src", "benchmarks", "examples")
-                                         for p in sorted((ROOT / folder).rglob("*.py"))]  # fmt: skip
+    files = [ROOT / d for d in DOCS] + [
+        p for folder in ("src", "benchmarks", "examples") for p in sorted((ROOT / folder).rglob("*.py"))
+    ]
     problems = []
     for path in files:
         text = path.read_text(encoding="utf-8")

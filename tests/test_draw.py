@@ -55,8 +55,9 @@ def expected_size(figsize, dpi):
 @pytest.mark.parametrize("name,mode", CASES)
 def test_png_and_gif_for_every_builtin_and_mode(capsys, tmp_path, name, mode):
     png, gif = tmp_path / f"{name}-{mode}.png", tmp_path / f"{name}-{mode}.gif"
-    code, out, err = run(capsys, "draw", name, "--assembly", mode, "--out", png, "--gif", gif, "--frames", FRAMES,
-                         "--dpi", DPI)  # fmt: skip
+    code, out, err = run(
+        capsys, "draw", name, "--assembly", mode, "--out", png, "--gif", gif, "--frames", FRAMES, "--dpi", DPI
+    )
     assert code == 0, err
     assert str(png) in out and str(gif) in out
     with Image.open(png) as image:
@@ -125,13 +126,21 @@ def label_boxes(fig, dpi: int) -> list:
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
     renderer = canvas.get_renderer()
-    return [(t.get_text(), Text.get_window_extent(t, renderer)) for ax in fig.axes for t in ax.texts
-            if t.get_text().strip() and t.get_visible()]  # fmt: skip
+    return [
+        (t.get_text(), Text.get_window_extent(t, renderer))
+        for ax in fig.axes
+        for t in ax.texts
+        if t.get_text().strip() and t.get_visible()
+    ]
 
 
 def overlapping(boxes: list) -> list:
-    return [(a, b) for n, (a, p) in enumerate(boxes) for b, q in boxes[n + 1 :]
-            if p.x0 < q.x1 and q.x0 < p.x1 and p.y0 < q.y1 and q.y0 < p.y1]  # fmt: skip
+    return [
+        (a, b)
+        for n, (a, p) in enumerate(boxes)
+        for b, q in boxes[n + 1 :]
+        if p.x0 < q.x1 and q.x0 < p.x1 and p.y0 < q.y1 and q.y0 < p.y1
+    ]
 
 
 @pytest.mark.parametrize("name,mode", CASES)
@@ -139,8 +148,10 @@ def test_labels_never_overlap(name, mode):
     mech = load_mechanism(name)
     ev = evaluate(mech, assembly=mode, settings=Settings(angles=drawing.DRAW_ANGLES, method="dense"))
     links = drawing.bar_labels(mech)
-    names = sorted(list(mech.points) + [links[frozenset(bar)] for body in mech.bodies for bar in body.bars
-                                        if frozenset(bar) in links])  # fmt: skip
+    names = sorted(
+        list(mech.points)
+        + [links[frozenset(bar)] for body in mech.bodies for bar in body.bars if frozenset(bar) in links]
+    )
     for angle in (0, 90, 200):
         ax = drawing.draw_linkage(ev, theta_index=drawing.angle_index(ev, angle))
         for dpi in (100, 40):
@@ -150,8 +161,7 @@ def test_labels_never_overlap(name, mode):
 
 
 def test_labels_never_overlap_side_by_side():
-    fig, _ = drawing.draw_modes_side_by_side("jansen", settings=Settings(angles=drawing.DRAW_ANGLES,
-                                                                         method="dense"))  # fmt: skip
+    fig, _ = drawing.draw_modes_side_by_side("jansen", settings=Settings(angles=drawing.DRAW_ANGLES, method="dense"))
     boxes = label_boxes(fig, 100)
     assert len(boxes) == 2 * 19  # 13 points and 6 named links, in each of the two modes
     assert overlapping(boxes) == []
@@ -163,8 +173,17 @@ def test_place_labels_spreads_labels_that_want_one_place():
     ax.set_xlim(0, 100)
     ax.set_ylim(0, 100)
     ax.set_aspect("equal")
-    requests = [{"text": f"label {n}", "xy": (50.0, 50.0), "direction": np.array([1.0, 0.0]), "gap_pt": 2.0,
-                 "clear_mm": 0.0, "style": {"fontsize": 9}} for n in range(12)]  # fmt: skip
+    requests = [
+        {
+            "text": f"label {n}",
+            "xy": (50.0, 50.0),
+            "direction": np.array([1.0, 0.0]),
+            "gap_pt": 2.0,
+            "clear_mm": 0.0,
+            "style": {"fontsize": 9},
+        }
+        for n in range(12)
+    ]
     artists = drawing.place_labels(ax, requests)
     assert len(artists) == 12
     boxes = label_boxes(fig, 100)

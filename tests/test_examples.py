@@ -27,8 +27,13 @@ def test_example_scripts_run(script, tmp_path):
 
 
 def test_evaluate_custom_prints_gait_and_wear(tmp_path):
-    proc = subprocess.run([sys.executable, str(EXAMPLES / "evaluate_custom.py")], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=120)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / "evaluate_custom.py")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     for fragment in ("duty", "step", "total wear", "O (crank-ground)", "B (rocker-ground)"):
         assert fragment in proc.stdout
 
@@ -153,22 +158,28 @@ branches = {{ C = 1 }}
 
 # The mistakes of the table "What a mistake looks like": (what the doc says you write, old text, new text).
 _MISTAKES = [
-    ('name = fourbar_leg', 'name = "fourbar_leg"', "name = fourbar_leg"),
+    ("name = fourbar_leg", 'name = "fourbar_leg"', "name = fourbar_leg"),
     ("[length_mm]", "[lengths_mm]", "[length_mm]"),
     ("coupler = -28.0", "coupler = 28.0 ", "coupler = -28.0"),
     ('radii = ["couplr", "rocker"]', 'radii = ["coupler", "rocker"]', 'radii = ["couplr", "rocker"]'),
-    ('radii = ["coupler * rocker / 10", "rocker"]', 'radii = ["coupler", "rocker"]',
-     'radii = ["coupler * rocker / 10", "rocker"]'),
+    (
+        'radii = ["coupler * rocker / 10", "rocker"]',
+        'radii = ["coupler", "rocker"]',
+        'radii = ["coupler * rocker / 10", "rocker"]',
+    ),
     ('from = ["A", "F"]', 'from = ["A", "B"]', 'from = ["A", "F"]'),
     ('bars = [["B", "D"]]', 'bars = [["B", "C"]]', 'bars = [["B", "D"]]'),
-    ('bodies = ["crank", "rocker"]', 'point = "C"\nbodies = ["coupler", "rocker"]',
-     'point = "C"\nbodies = ["crank", "rocker"]'),
+    (
+        'bodies = ["crank", "rocker"]',
+        'point = "C"\nbodies = ["coupler", "rocker"]',
+        'point = "C"\nbodies = ["crank", "rocker"]',
+    ),
     ("branches = { C = 1 }", "branches = { C = 1, F = 1 }", "branches = { C = 1 }"),
     ("branches = { C = 1, F = 0 }", "branches = { C = 1, F = 1 }", "branches = { C = 1, F = 0 }"),
     ("the pin at B left out", '[[pins]]\nname = "B (rocker-ground)"\npoint = "B"\nbodies = ["rocker", "ground"]\n', ""),
     ('body = "rocker"', '[foot]\npoint = "F"\nbody = "coupler"', '[foot]\npoint = "F"\nbody = "rocker"'),
     ('a bar `["C", "O"]` added', 'bars = [["B", "C"]]', 'bars = [["B", "C"], ["C", "O"]]'),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize("label,old,new", _MISTAKES, ids=[m[0] for m in _MISTAKES])

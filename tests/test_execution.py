@@ -43,8 +43,14 @@ def serial(jansen, designs):
 def local_cluster(n_workers: int):
     """A LocalCluster of ``n_workers`` one-thread processes, everything on loopback and random ports."""
     loopback = {"dashboard_address": "127.0.0.1:0"}  # the scheduler's HTTP (metrics) server
-    return distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                    dashboard_address=None, scheduler_kwargs=loopback)  # fmt: skip
+    return distributed.LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        scheduler_kwargs=loopback,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -77,8 +83,13 @@ def test_the_batch_mixes_designs_that_assemble_and_some_that_do_not(serial):
 
 def test_chunk_size_does_not_change_a_bit(jansen, designs, serial):
     for size in (1, 7, 149, 10_000):
-        chunked = evaluate_batch(jansen, designs[:40] if size == 1 else designs, assembly="paper", settings=SMALL,
-                                 executor=Executor(chunk_size=size))  # fmt: skip
+        chunked = evaluate_batch(
+            jansen,
+            designs[:40] if size == 1 else designs,
+            assembly="paper",
+            settings=SMALL,
+            executor=Executor(chunk_size=size),
+        )
         _identical(chunked, {k: v[:40] for k, v in serial.items()} if size == 1 else serial)
 
 
@@ -88,8 +99,7 @@ def test_a_process_pool_gives_the_serial_numbers(jansen, designs, serial):
         pooled = evaluate_batch(jansen, designs, assembly="paper", settings=SMALL, executor=pool)
         assert pool.map_chunks(_square, [1, 2, 3], progress=bar) == [1, 4, 9] and bar.n == 3
     _identical(pooled, serial)
-    assert pool.describe() == {"backend": "process", "workers": 2, "threads": 2, "scheduler": None,
-                               "chunk_size": 16}  # fmt: skip
+    assert pool.describe() == {"backend": "process", "workers": 2, "threads": 2, "scheduler": None, "chunk_size": 16}
 
 
 def test_a_local_dask_cluster_gives_the_serial_numbers(jansen, designs, serial, cluster):
@@ -99,8 +109,13 @@ def test_a_local_dask_cluster_gives_the_serial_numbers(jansen, designs, serial, 
         out = evaluate_batch(jansen, designs, assembly="paper", settings=SMALL, executor=ex)
         info = ex._client.run(_kernel_threads)
     _identical(out, serial)
-    assert ex.describe() == {"backend": "dask", "workers": 2, "threads": 2, "scheduler": cluster.scheduler_address,
-                             "chunk_size": 20}  # fmt: skip
+    assert ex.describe() == {
+        "backend": "dask",
+        "workers": 2,
+        "threads": 2,
+        "scheduler": cluster.scheduler_address,
+        "chunk_size": 20,
+    }
     expected = int(os.environ.get("LINKWEAR_THREADS") or 1)
     assert sorted(info.values()) == [expected, expected]  # one kernel thread per Dask task
 
@@ -147,8 +162,10 @@ def _kernel_threads():
 
 
 # ------------------------------------------------------------------------------------------------ chunking
-@pytest.mark.parametrize("n, size, at_once", [(0, 5, 1), (1, 5, 4), (10, 3, 1), (1000, 256, 2), (100, 256, 2),
-                                              (20, 256, 4), (17, 256, 64), (600, 7, 3)])  # fmt: skip
+@pytest.mark.parametrize(
+    "n, size, at_once",
+    [(0, 5, 1), (1, 5, 4), (10, 3, 1), (1000, 256, 2), (100, 256, 2), (20, 256, 4), (17, 256, 64), (600, 7, 3)],
+)
 def test_chunks_cover_the_batch_in_order_and_keep_every_worker_busy(n, size, at_once):
     bounds = chunk_bounds(n, size, at_once)
     assert bounds[0][0] == 0 and bounds[-1][1] == n and len(bounds) == chunk_count(n, size, at_once)
@@ -180,24 +197,27 @@ def test_the_worker_setup_leaves_an_explicit_thread_count_alone():
 
 
 # -------------------------------------------------------------------------------------------- bad options
-@pytest.mark.parametrize("kwargs, match", [
-    ({"backend": "gpu"}, "backend must be one of"),
-    ({"chunk_size": 0}, "'--chunk-size'"),
-    ({"chunk_size": 2.5}, "'--chunk-size'"),
-    ({"chunk_size": True}, "'--chunk-size'"),
-    ({"workers": 0}, "'--workers'"),
-    ({"workers": "2"}, "'--workers'"),
-    ({"timeout": 0}, "'timeout'"),
-    ({"timeout": float("nan")}, "'timeout'"),
-    ({"worker_timeout": -1}, "'worker_timeout'"),
-    ({"backend": "dask"}, "needs a scheduler address"),
-    ({"backend": "dask", "scheduler": "ucx://127.0.0.1:8786"}, "scheme 'ucx'"),
-    ({"backend": "dask", "scheduler": "tcp://127.0.0.1"}, "tcp://HOST:PORT"),
-    ({"backend": "dask", "scheduler": "tcp://127.0.0.1:0"}, "port in 1-65535"),
-    ({"backend": "dask", "scheduler": "tcp://127.0.0.1:70000"}, "port in 1-65535"),
-    ({"backend": "dask", "scheduler": "127.0.0.1:port"}, "tcp://HOST:PORT"),
-    ({"backend": "dask", "scheduler": "tcp://127.0.0.1:8786/path"}, "tcp://HOST:PORT"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"backend": "gpu"}, "backend must be one of"),
+        ({"chunk_size": 0}, "'--chunk-size'"),
+        ({"chunk_size": 2.5}, "'--chunk-size'"),
+        ({"chunk_size": True}, "'--chunk-size'"),
+        ({"workers": 0}, "'--workers'"),
+        ({"workers": "2"}, "'--workers'"),
+        ({"timeout": 0}, "'timeout'"),
+        ({"timeout": float("nan")}, "'timeout'"),
+        ({"worker_timeout": -1}, "'worker_timeout'"),
+        ({"backend": "dask"}, "needs a scheduler address"),
+        ({"backend": "dask", "scheduler": "ucx://127.0.0.1:8786"}, "scheme 'ucx'"),
+        ({"backend": "dask", "scheduler": "tcp://127.0.0.1"}, "tcp://HOST:PORT"),
+        ({"backend": "dask", "scheduler": "tcp://127.0.0.1:0"}, "port in 1-65535"),
+        ({"backend": "dask", "scheduler": "tcp://127.0.0.1:70000"}, "port in 1-65535"),
+        ({"backend": "dask", "scheduler": "127.0.0.1:port"}, "tcp://HOST:PORT"),
+        ({"backend": "dask", "scheduler": "tcp://127.0.0.1:8786/path"}, "tcp://HOST:PORT"),
+    ],
+)
 def test_bad_options_are_rejected_in_one_line(kwargs, match):
     with pytest.raises(InvalidInputError, match=match) as info:
         Executor(**kwargs)
@@ -211,8 +231,13 @@ def test_scheduler_addresses_are_normalised():
 
 
 def test_defaults_and_seeds():
-    assert Executor().describe() == {"backend": "serial", "workers": 1, "threads": 1, "scheduler": None,
-                                     "chunk_size": DEFAULT_CHUNK}  # fmt: skip
+    assert Executor().describe() == {
+        "backend": "serial",
+        "workers": 1,
+        "threads": 1,
+        "scheduler": None,
+        "chunk_size": DEFAULT_CHUNK,
+    }
     assert spawn_seeds(5, 3) == spawn_seeds(5, 3) and len(set(spawn_seeds(5, 3))) == 3
     assert spawn_seeds(5, 3) != spawn_seeds(6, 3)
     for bad in (-1, 1.5, True, "3"):

@@ -8,9 +8,22 @@ from linkwear.mechanism import builtin_names
 
 CASES = [(name, mode) for name in builtin_names() for mode in load_mechanism(name).assemblies]
 SUMMARY = (
-    "margin", "duty", "step", "clearance", "flatness", "ripple", "rotation", "net_turns", "mean_force",
-    "peak_force", "wear_mean", "wear_exact", "crank_torque_peak", "crank_torque_integral", "power_residual",
-)  # fmt: skip
+    "margin",
+    "duty",
+    "step",
+    "clearance",
+    "flatness",
+    "ripple",
+    "rotation",
+    "net_turns",
+    "mean_force",
+    "peak_force",
+    "wear_mean",
+    "wear_exact",
+    "crank_torque_peak",
+    "crank_torque_integral",
+    "power_residual",
+)
 TRACES = ("pos", "vel", "pin_force", "crank_torque", "energy_torque", "step_margin")
 REL = 1e-9
 
@@ -78,8 +91,9 @@ def test_fast_result_independent_of_batch_split():
 
 
 def test_fast_reports_failures_like_dense(jansen):
-    lengths = jansen.lengths({"b": 40.5, "c": 48.3, "d": 38.2, "e": 39.7, "f": 45.6, "g": 29.4, "h": 49.5,
-                              "i": 58.5, "j": 57.6, "k": 56.4})  # fmt: skip
+    lengths = jansen.lengths(
+        {"b": 40.5, "c": 48.3, "d": 38.2, "e": 39.7, "f": 45.6, "g": 29.4, "h": 49.5, "i": 58.5, "j": 57.6, "k": 56.4}
+    )
     fast = evaluate(jansen, lengths, assembly="strandbeest", settings=Settings(method="fast"), traces=False)
     dense = evaluate(jansen, lengths, assembly="strandbeest", settings=Settings(method="dense"))
     assert not fast.assembles[0] and fast.margin[0] == pytest.approx(dense.margin[0], rel=1e-12)
@@ -124,7 +138,8 @@ def test_generated_kernels_are_written_once_to_the_cache_folder(tmp_path, monkey
     # the file is all a new process needs: its text does not depend on the mode or the settings
     jansen = load_mechanism("jansen")
     assert fast_codegen.source(fast.make_plan(jansen, "paper").ints) == fast_codegen.source(
-        fast.make_plan(jansen, "strandbeest").ints)
+        fast.make_plan(jansen, "strandbeest").ints
+    )
     result = evaluate(mech, lengths, assembly="walker", settings=Settings(method="fast", angles=90), traces=False)
     assert result.assembles.all() and np.isfinite(result.wear_exact).all()
 
@@ -191,15 +206,28 @@ def _reference_accumulators(mech, lengths, mode, s):
     kin = kinematics.solve(mech, lengths, mode, kinematics.crank_angles(s.angles), s.omega)
     motion = dynamics.body_motion(mech, kin, dynamics.mass_properties(mech, kin.pos[:, 0], s.line_density))
     dense = evaluate(mech, lengths, assembly=mode, settings=Settings(method="dense", angles=s.angles))
-    rate = np.stack([(motion.phi_vel[:, :, a] if a >= 0 else 0.0) - (motion.phi_vel[:, :, b] if b >= 0 else 0.0)
-                     for _, a, b in fast.make_plan(mech, mode).ints["pins"]], axis=-1)  # fmt: skip
+    rate = np.stack(
+        [
+            (motion.phi_vel[:, :, a] if a >= 0 else 0.0) - (motion.phi_vel[:, :, b] if b >= 0 else 0.0)
+            for _, a, b in fast.make_plan(mech, mode).ints["pins"]
+        ],
+        axis=-1,
+    )
     pv = wear.pressure_velocity(np.linalg.norm(dense.pin_force, axis=-1), rate, s.pin_radius, 8e-3)
     good = ~dense.ill[..., None]
     return kinematics.transmission_angle(mech, lengths, kin.pos), pv, good
 
 
-@pytest.mark.parametrize("name,mode", [("jansen", "paper"), ("jansen", "strandbeest"), ("klann", "spider"),
-                                       ("strider", "strider"), ("fourbar", "walker")])  # fmt: skip
+@pytest.mark.parametrize(
+    "name,mode",
+    [
+        ("jansen", "paper"),
+        ("jansen", "strandbeest"),
+        ("klann", "spider"),
+        ("strider", "strider"),
+        ("fourbar", "walker"),
+    ],
+)
 def test_transmission_angle_and_pv_match_the_reference(name, mode):
     from linkwear import fast
 

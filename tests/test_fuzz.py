@@ -68,9 +68,26 @@ def toml_value(draw_kind, size):
     }[draw_kind]
 
 
-KINDS = ["table", "array", "nested arrays", "huge integer", "huge float", "inf", "nan", "boolean", "empty string",
-         "path", "absolute path", "control characters", "long expression", "deep expression", "chained sums",
-         "division by zero", "unknown name", "python code"]  # fmt: skip
+KINDS = [
+    "table",
+    "array",
+    "nested arrays",
+    "huge integer",
+    "huge float",
+    "inf",
+    "nan",
+    "boolean",
+    "empty string",
+    "path",
+    "absolute path",
+    "control characters",
+    "long expression",
+    "deep expression",
+    "chained sums",
+    "division by zero",
+    "unknown name",
+    "python code",
+]
 
 # (line as it is in the example, its key, the kinds that are NOT a problem there and are skipped)
 FIELDS = [
@@ -91,23 +108,39 @@ FIELDS = [
     ('tip = "A"', "tip", set()),
     ('body = "coupler"', "body", set()),
     ("branches = { C = 1, F = 1 }", "branches", set()),
-    ('name = "A (crank-coupler)"', "name", {"path", "absolute path", "long expression", "deep expression",
-                                            "chained sums", "division by zero", "unknown name", "python code"}),
-]  # fmt: skip
+    (
+        'name = "A (crank-coupler)"',
+        "name",
+        {
+            "path",
+            "absolute path",
+            "long expression",
+            "deep expression",
+            "chained sums",
+            "division by zero",
+            "unknown name",
+            "python code",
+        },
+    ),
+]
 
 
 @st.composite
 def malformed_description(draw):
     """The example with one field replaced by a hostile value, or one of the structural classes of item 6."""
-    structural = draw(st.sampled_from(["field", "field", "field", "duplicate pin", "mode path", "list element",
-                                       "huge file", "truncated"]))  # fmt: skip
+    structural = draw(
+        st.sampled_from(
+            ["field", "field", "field", "duplicate pin", "mode path", "list element", "huge file", "truncated"]
+        )
+    )
     size = draw(st.integers(min_value=1, max_value=6000))
     if structural == "duplicate pin":
         return EXAMPLE.replace('name = "A (crank-coupler)"', 'name = "O (crank-ground)"')
     if structural == "mode path":
         mode = draw(st.sampled_from(["x/../../../MODE_UP", "/abs", "", "a b", "..", "m" * 100]))
         return EXAMPLE.replace("[assembly.open]", f"[assembly.{json.dumps(mode)}]").replace(
-            'default_assembly = "open"', f"default_assembly = {json.dumps(mode)}")
+            'default_assembly = "open"', f"default_assembly = {json.dumps(mode)}"
+        )
     if structural == "list element":
         kind = draw(st.sampled_from(["table", "array", "huge integer", "boolean", "nested arrays"]))
         return EXAMPLE.replace('bodies = ["crank", "ground"]', f'bodies = [{toml_value(kind, size)}, "ground"]', 1)
@@ -160,11 +193,18 @@ HOSTILE_OPTIONS = {
     "--load": ["1e308", "-1", "nan", "inf"],
     "--set": ["b=1e308", "b=-1", "b", "=3", "zz=4", "b=nan", "b=" + "9" * 400],
     "--design": ["nothing.json", "front.csv:", "b=", "/proc/self/mem", "x" * 5000],
-    "--scheduler": ["tcp://[::1", "tcp://a..b:8786", "udp://127.0.0.1:1", "tcp://127.0.0.1:0", "tcp://h:99999",
-                    "tcp://127.0.0.1:x", ":::"],
+    "--scheduler": [
+        "tcp://[::1",
+        "tcp://a..b:8786",
+        "udp://127.0.0.1:1",
+        "tcp://127.0.0.1:0",
+        "tcp://h:99999",
+        "tcp://127.0.0.1:x",
+        ":::",
+    ],
     "--out": ["/proc/linkwear-fuzz", "AFILE/sub"],
     "--assembly": ["../x", "nope", ""],
-}  # fmt: skip
+}
 STUDY_OPTIONS = {
     "--pop": ["100000000", "0", "-3"],
     "--samples": ["1000000000", "0"],
@@ -177,17 +217,36 @@ STUDY_OPTIONS = {
 COMMANDS = {
     "evaluate": (["evaluate", "--angles", "36"], ["--angles", "--speed", "--load", "--set", "--design", "--assembly"]),
     "draw": (["draw", "fourbar"], ["--set", "--design", "--out", "--assembly"]),
-    "optimize": (["optimize", "--quick"], ["--angles", "--speed", "--load", "--set", "--scheduler", "--out",
-                                           "--assembly", "--pop", "--samples", "--seed"]),
-    "envelope": (["sensitivity", "envelope", "--quick", "--design", "b=40"],
-                 ["--angles", "--speed", "--load", "--scheduler", "--out", "--speeds", "--loads", "--assembly"]),
-    "elasticity": (["sensitivity", "elasticity", "--quick"], ["--angles", "--speed", "--load", "--scheduler", "--out",
-                                                              "--assembly", "--seed"]),
+    "optimize": (
+        ["optimize", "--quick"],
+        [
+            "--angles",
+            "--speed",
+            "--load",
+            "--set",
+            "--scheduler",
+            "--out",
+            "--assembly",
+            "--pop",
+            "--samples",
+            "--seed",
+        ],
+    ),
+    "envelope": (
+        ["sensitivity", "envelope", "--quick", "--design", "b=40"],
+        ["--angles", "--speed", "--load", "--scheduler", "--out", "--speeds", "--loads", "--assembly"],
+    ),
+    "elasticity": (
+        ["sensitivity", "elasticity", "--quick"],
+        ["--angles", "--speed", "--load", "--scheduler", "--out", "--assembly", "--seed"],
+    ),
     "sobol": (["sensitivity", "sobol", "--quick"], ["--angles", "--speed", "--scheduler", "--out", "--n"]),
-    "tolerance": (["tolerance", "--quick"], ["--angles", "--speed", "--load", "--design", "--scheduler", "--out",
-                                             "--builds"]),
+    "tolerance": (
+        ["tolerance", "--quick"],
+        ["--angles", "--speed", "--load", "--design", "--scheduler", "--out", "--builds"],
+    ),
     "reproduce": (["reproduce", "--quick"], ["--scheduler", "--out", "--seed"]),
-}  # fmt: skip
+}
 
 
 @st.composite
@@ -247,17 +306,27 @@ SUBPROCESS_CASES = [
 @pytest.mark.parametrize("argv", SUBPROCESS_CASES, ids=lambda a: " ".join(a[:3]))
 def test_hostile_command_lines_end_quickly_as_subprocesses(argv, tmp_path):
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "linkwear.cli", *argv], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=SUBPROCESS_SECONDS)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "linkwear.cli", *argv],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=SUBPROCESS_SECONDS,
+    )
     check(proc.returncode, proc.stderr, time.perf_counter() - start, SUBPROCESS_SECONDS)
     assert not list(tmp_path.iterdir())
 
 
 def test_a_hostile_description_ends_quickly_as_a_subprocess(tmp_path):
     leg = tmp_path / "leg.toml"
-    leg.write_text(EXAMPLE.replace('B = ["-pivot_x", "pivot_y"]', 'B = ["-pivot_x' + '*1' * 2500 + '", "pivot_y"]'))
+    leg.write_text(EXAMPLE.replace('B = ["-pivot_x", "pivot_y"]', 'B = ["-pivot_x' + "*1" * 2500 + '", "pivot_y"]'))
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "linkwear.cli", "draw", str(leg)], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=SUBPROCESS_SECONDS)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "linkwear.cli", "draw", str(leg)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=SUBPROCESS_SECONDS,
+    )
     check(proc.returncode, proc.stderr, time.perf_counter() - start, SUBPROCESS_SECONDS)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["leg.toml"]

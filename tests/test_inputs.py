@@ -19,8 +19,18 @@ from linkwear.units import UnitWarning, mm
 
 EXAMPLE = (Path(__file__).parents[1] / "examples" / "fourbar_leg.toml").read_text()
 DENSE = Settings(method="dense", angles=36)
-OPTIMISED = {"b": 40.5, "c": 48.3, "d": 38.2, "e": 39.7, "f": 45.6, "g": 29.4, "h": 49.5, "i": 58.5, "j": 57.6,
-             "k": 56.4}  # fmt: skip
+OPTIMISED = {
+    "b": 40.5,
+    "c": 48.3,
+    "d": 38.2,
+    "e": 39.7,
+    "f": 45.6,
+    "g": 29.4,
+    "h": 49.5,
+    "i": 58.5,
+    "j": 57.6,
+    "k": 56.4,
+}
 
 
 def out_for(command, tmp_path):
@@ -66,8 +76,11 @@ def test_unsafe_mechanism_names_are_rejected_at_parse_time(name):
 
 def test_a_mode_name_with_a_path_is_rejected_at_parse_time():
     text = EXAMPLE.replace("[assembly.open]", '[assembly."x/../../../MODE_UP"]')
-    bad(text.replace('default_assembly = "open"', 'default_assembly = "x/../../../MODE_UP"'), "MODE_UP",
-        "becomes part of file names")  # fmt: skip
+    bad(
+        text.replace('default_assembly = "open"', 'default_assembly = "x/../../../MODE_UP"'),
+        "MODE_UP",
+        "becomes part of file names",
+    )
 
 
 def test_draw_and_verify_never_write_outside_the_working_folder(tmp_path, capsys, monkeypatch):
@@ -219,8 +232,11 @@ def test_output_paths_are_checked_before_any_work(command, flag, is_dir, kind, t
     else:
         folder_path = folder.with_suffix(suffix)
         folder_path.mkdir(exist_ok=True)
-        path = {"file as folder": afile / f"x{suffix}", "folder as file": folder_path,
-                "unwritable": f"/proc/linkwear-x{suffix}"}[kind]  # fmt: skip
+        path = {
+            "file as folder": afile / f"x{suffix}",
+            "folder as file": folder_path,
+            "unwritable": f"/proc/linkwear-x{suffix}",
+        }[kind]
     start = time.perf_counter()
     code, out, err = run(capsys, *command, flag, path)
     assert code == 2 and flag in one_line(err) and str(path) in err, err
@@ -286,8 +302,17 @@ def test_unbounded_physical_inputs_are_refused_in_the_users_terms(command, fragm
 # ------------------------------------------------------------------------------- item 6: the Python API
 @pytest.mark.parametrize(
     "lengths",
-    [["0.04"] * 13, np.array(["0.04"] * 13), {"b": 0.04}, [[0.04] * 13, [0.04] * 12], "abc", [[]], [True] * 13,
-     [0.04] * 12, np.full(13, 2e3)],
+    [
+        ["0.04"] * 13,
+        np.array(["0.04"] * 13),
+        {"b": 0.04},
+        [[0.04] * 13, [0.04] * 12],
+        "abc",
+        [[]],
+        [True] * 13,
+        [0.04] * 12,
+        np.full(13, 2e3),
+    ],
     ids=["strings", "string array", "dict", "ragged", "str", "empty", "bools", "short", "too long a leg"],
 )
 def test_bad_lengths_in_the_api_raise_invalid_input(jansen, lengths):
@@ -309,9 +334,17 @@ def test_wrong_types_in_the_api_raise_invalid_input(jansen):
 
 @pytest.mark.parametrize(
     "field,value",
-    [("omega", "6"), ("load", "20"), ("omega", 1e308), ("omega", 5e-324), ("load", 1e308), ("gravity", [9.81]),
-     ("pin_radius", None), ("omega", 10**400)],
-)  # fmt: skip
+    [
+        ("omega", "6"),
+        ("load", "20"),
+        ("omega", 1e308),
+        ("omega", 5e-324),
+        ("load", 1e308),
+        ("gravity", [9.81]),
+        ("pin_radius", None),
+        ("omega", 10**400),
+    ],
+)
 def test_settings_validate_types_and_bounds(field, value):
     with pytest.raises(InvalidInputError, match=f"'{field}' setting"):
         Settings(**{field: value})
@@ -351,8 +384,13 @@ def test_millimetres_passed_as_metres_warn_naming_the_mistake(jansen):
 
 # --------------------------------------------------------------------------- item 12: --design, one prefix
 def test_the_error_prefix_is_printed_once(capsys):
-    for command in (["evaluate", "--bogus"], ["evaluate", "--angles", "x"], ["frobnicate"], [],
-                    ["sensitivity", "envelope", "--bogus"]):  # fmt: skip
+    for command in (
+        ["evaluate", "--bogus"],
+        ["evaluate", "--angles", "x"],
+        ["frobnicate"],
+        [],
+        ["sensitivity", "envelope", "--bogus"],
+    ):
         code, _, err = run(capsys, *command)
         assert code == 2 and one_line(err).startswith("linkwear: error: ") and "--help" in err
 
@@ -390,8 +428,9 @@ def test_evaluate_and_draw_take_design(tmp_path, jansen, capsys, monkeypatch):
         expected = dict(zip(jansen.length_names, jansen.default_lengths_mm, strict=True)) | OPTIMISED
         assert code == 0 and json.loads(out)["lengths_mm"] == pytest.approx(expected)
     # --set applies after --design
-    code, out, _ = run(capsys, "evaluate", "--assembly", "paper", "--design", summary, "--set", "b=41", "--json",
-                       "--angles", "36")  # fmt: skip
+    code, out, _ = run(
+        capsys, "evaluate", "--assembly", "paper", "--design", summary, "--set", "b=41", "--json", "--angles", "36"
+    )
     assert json.loads(out)["lengths_mm"]["b"] == 41 and json.loads(out)["lengths_mm"]["c"] == 48.3
     code, out, _ = run(capsys, "draw", "--assembly", "paper", "--design", f"{front}:D3", "--out", "d3.png")
     assert code == 0 and (tmp_path / "d3.png").stat().st_size > 1000
@@ -425,7 +464,6 @@ def test_bad_designs_are_one_line(content, spec_suffix, fragment, command, tmp_p
         spec.write_bytes(content.encode("latin-1") if content.startswith("\xff") else content.encode())
     code, _, err = run(capsys, command, "--design", spec, *out_for([command], tmp_path))
     assert code == 2 and fragment in one_line(err) and "--design" in err, err
-
 
 
 @pytest.mark.parametrize("method,traces,n_design", [("fast", False, 4000), ("fast", True, 1000), ("dense", True, 100)])

@@ -382,10 +382,16 @@ def test_corners_of_rigid_bodies_are_no_joints_and_do_not_count_in_the_minimum()
     jansen = load_mechanism("jansen")
     circles = [s.point for s in jansen.steps if s.kind == "circle"]
     assert dict(zip(circles, kinematics.joint_steps(jansen), strict=True)) == {
-        "J2": True, "J3": False, "J4": True, "J5": True, "F": False}  # fmt: skip
+        "J2": True,
+        "J3": False,
+        "J4": True,
+        "J5": True,
+        "F": False,
+    }
     leg = load_mechanism(str(Path(__file__).parents[1] / "examples" / "fourbar_leg.toml"))
     ev = evaluate(leg, settings=Settings(method="dense"))
-    per_step = dict(zip([s.point for s in leg.steps if s.kind == "circle"], ev.transmission_angle_min_steps[0],
-                        strict=True))  # fmt: skip
+    per_step = dict(
+        zip([s.point for s in leg.steps if s.kind == "circle"], ev.transmission_angle_min_steps[0], strict=True)
+    )
     assert per_step["F"] < per_step["C"]  # the foot's fixed corner is the smaller angle, but it transmits nothing
     assert ev.transmission_angle_min[0] == per_step["C"] and ev.transmission_ok[0]

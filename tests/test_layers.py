@@ -20,8 +20,14 @@ PACKAGE = SRC / "linkwear"
 
 PHYSICS = ("linkwear.kinematics", "linkwear.dynamics", "linkwear.wear", "linkwear.gait", "linkwear.mechanism")
 """The physics stages: they import nothing from the layers above them."""
-ABOVE_PHYSICS = ("linkwear.evaluate", "linkwear.execution", "linkwear.studies", "linkwear.report", "linkwear.commands",
-                 "linkwear.cli")  # fmt: skip
+ABOVE_PHYSICS = (
+    "linkwear.evaluate",
+    "linkwear.execution",
+    "linkwear.studies",
+    "linkwear.report",
+    "linkwear.commands",
+    "linkwear.cli",
+)
 
 KNOWN_CYCLES: dict = {}
 """Import cycles that are being removed elsewhere: each is an expected failure until it is gone."""
@@ -248,3 +254,18 @@ def test_the_command_line_selects_agg_without_importing_matplotlib():
         "print('matplotlib' in sys.modules); import matplotlib; print(matplotlib.get_backend().lower())"
     )
     assert _python(code) == ["False", "agg"]
+
+
+def test_no_function_of_the_package_is_over_60_lines():
+    """Issue 13: every function is short (decorators and docstring included); the generated kernels are not
+    source files of the package, so they are not counted."""
+    long = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                if node.end_lineno - first + 1 > 60:
+                    long.append(
+                        f"{path.relative_to(PACKAGE)}:{node.lineno} {node.name} ({node.end_lineno - first + 1})"
+                    )
+    assert not long

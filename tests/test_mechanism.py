@@ -157,10 +157,13 @@ def test_attach_step_places_rigid_point():
 @pytest.mark.parametrize(
     "old,new,field",
     [
-        ('phase_deg = 0.0', 'phase = 30.0', "crank.phase"),
+        ("phase_deg = 0.0", "phase = 30.0", "crank.phase"),
         ('name = "crank"\nbars', 'name = "crank"\ncolour = "red"\nbars', "bodies[0].colour"),
-        ('point = "O"\nbodies = ["crank", "ground"]', 'point = "O"\nbody = "crank"\nbodies = ["crank", "ground"]',
-         "pins[0].body"),
+        (
+            'point = "O"\nbodies = ["crank", "ground"]',
+            'point = "O"\nbody = "crank"\nbodies = ["crank", "ground"]',
+            "pins[0].body",
+        ),
         ('[foot]\npoint = "F"', '[foot]\nlabel = "toe"\npoint = "F"', "foot.label"),
         ('description = "the physical', 'descr = "x"\ndescription = "the physical', "assembly.strandbeest.descr"),
     ],

@@ -89,10 +89,12 @@ def test_fast_and_dense_classify_the_same_angles_as_ill_for_every_threshold(jans
     seen = set()
     for mech, lengths in jansen_designs[mode]:
         for threshold in THRESHOLDS:
-            f = evaluate(mech, lengths, assembly=mode, settings=Settings(method="fast", angles=91,
-                                                                          cond_threshold=threshold))  # fmt: skip
-            d = evaluate(mech, lengths, assembly=mode, settings=Settings(method="dense", angles=91,
-                                                                          cond_threshold=threshold))  # fmt: skip
+            f = evaluate(
+                mech, lengths, assembly=mode, settings=Settings(method="fast", angles=91, cond_threshold=threshold)
+            )
+            d = evaluate(
+                mech, lengths, assembly=mode, settings=Settings(method="dense", angles=91, cond_threshold=threshold)
+            )
             assert np.array_equal(f.assembles, d.assembles), threshold
             assert np.array_equal(f.ill, d.ill), threshold
             assert np.array_equal(f.n_ill, d.n_ill), threshold
@@ -138,8 +140,7 @@ def test_the_fast_path_keeps_only_designs_well_inside_the_threshold(name, mode):
         dense = evaluate(group, lengths, assembly=mode, settings=Settings(method="dense", angles=61), traces=False)
         ok = dense.assembles
         for threshold in THRESHOLDS:
-            summary, _ = fast.run(group, lengths[ok], mode, Settings(angles=61, cond_threshold=threshold),
-                                  traces=False)  # fmt: skip
+            summary, _ = fast.run(group, lengths[ok], mode, Settings(angles=61, cond_threshold=threshold), traces=False)
             kept = summary["ok"] & ~summary["dense"]
             assert np.all(dense.cond_max[ok][kept] <= threshold / 10), threshold
             kept_any = kept_any or kept.any()
@@ -161,8 +162,9 @@ def test_the_margin_rule_alone_hands_every_near_lockup_design_to_dense_at_any_si
         dense = evaluate(turned, near, assembly=mode, settings=Settings(method="dense", angles=61), traces=False)
         for k in np.flatnonzero(dense.assembles):
             threshold = 5.0 * dense.cond_max[k]  # cond is above a tenth of it
-            summary, _ = fast.run(turned, near[k : k + 1], mode, Settings(angles=61, cond_threshold=threshold),
-                                  traces=False)  # fmt: skip
+            summary, _ = fast.run(
+                turned, near[k : k + 1], mode, Settings(angles=61, cond_threshold=threshold), traces=False
+            )
             assert summary["ok"][0] and summary["n_ill"][0] == 0
             assert summary["dense"][0], (mode, k, dense.cond_max[k] * dense.margin[k])
             checked += 1
@@ -194,8 +196,17 @@ def test_a_margin_of_zero_does_not_assemble(jansen, method):
 
 
 def test_evaluate_cli_exits_1_on_a_zero_margin():
-    cmd = [sys.executable, "-m", "linkwear.cli", "evaluate", "--assembly", "paper", "--set", f"m={M_TANGENT!r}",
-           "--json"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "linkwear.cli",
+        "evaluate",
+        "--assembly",
+        "paper",
+        "--set",
+        f"m={M_TANGENT!r}",
+        "--json",
+    ]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert out.returncode == 1, out.stderr
     record = json.loads(out.stdout, parse_constant=_reject)
@@ -237,9 +248,21 @@ def test_a_leg_that_fails_between_grid_angles_does_not_assemble(jansen, method, 
 # Jansen strandbeest mode at 61 angles, a random design at the edge: at grid angle 32 step J3 (0.0003) is the
 # smallest margin and has the sampled minimum, while J4 (0.012 and 0.020 at the samples) dips to -7e-5 at 191.5 deg
 # between them, pushed by J3's near-tangency. A zoom that follows only the smallest margin misses J4's dip.
-HIDDEN_DIP_MM = [37.80044554322579, 41.75133036254642, 38.96403485247309, 40.2271304813286, 55.791855981481824,
-                 39.6096101739922, 38.10504702241239, 65.18139325413904, 49.03540280378049, 49.805532686996294,
-                 62.71866983672057, 7.622028284993313, 14.798387515654472]  # fmt: skip
+HIDDEN_DIP_MM = [
+    37.80044554322579,
+    41.75133036254642,
+    38.96403485247309,
+    40.2271304813286,
+    55.791855981481824,
+    39.6096101739922,
+    38.10504702241239,
+    65.18139325413904,
+    49.03540280378049,
+    49.805532686996294,
+    62.71866983672057,
+    7.622028284993313,
+    14.798387515654472,
+]
 
 
 @pytest.mark.parametrize("method,traces", [("dense", True), ("fast", True), ("fast", False)])
@@ -261,9 +284,21 @@ def test_a_downstream_step_failing_between_grid_angles_is_found(jansen, method, 
 # (5.7e-4, 1.1e-4, 3.9e-3) while J4 is the smallest margin at both neighbours, so the smallest margin shows no
 # curvature there; J5 dips below zero from 191.8 deg, deepest at 192.1 deg. Found only by following each step's
 # own sampled minima.
-MASKED_DIP_MM = [36.892022674929144, 41.63843676481992, 38.747812762211474, 40.40357040044239, 54.86318969143537,
-                 39.15048255269196, 36.79511329003631, 66.21527094640915, 49.046850306129734, 49.49324310317624,
-                 61.461991410939575, 7.8881947906723395, 14.998945436646585]  # fmt: skip
+MASKED_DIP_MM = [
+    36.892022674929144,
+    41.63843676481992,
+    38.747812762211474,
+    40.40357040044239,
+    54.86318969143537,
+    39.15048255269196,
+    36.79511329003631,
+    66.21527094640915,
+    49.046850306129734,
+    49.49324310317624,
+    61.461991410939575,
+    7.8881947906723395,
+    14.998945436646585,
+]
 
 
 @pytest.mark.parametrize("method,traces", [("dense", True), ("fast", True), ("fast", False)])
@@ -326,8 +361,7 @@ def test_the_between_grid_check_changes_no_ordinary_design(name, mode, monkeypat
         # and the refinement, where it runs, finds the minimum no lower than a margin tolerance below the grid's
         theta = kinematics.crank_angles(361)
         kin = kinematics.solve(mech, mech.default_lengths()[None], mode, theta, 1.0)
-        refined, _, _ = kinematics.refine_margin(mech, mech.default_lengths()[None], mode, theta, 1.0,
-                                                 kin.step_margin)  # fmt: skip
+        refined, _, _ = kinematics.refine_margin(mech, mech.default_lengths()[None], mode, theta, 1.0, kin.step_margin)
         assert np.isnan(refined[0]) or refined[0] > kinematics.MARGIN_TOL
 
 

@@ -136,8 +136,9 @@ def test_resume_after_a_kill_in_the_random_search_or_before_the_final_save(tmp_p
             opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, progress=False)
     assert study_io.load_arrays(ckpt / "floor-0.85-seed-1.npz")[0]["done"] and not (ckpt / "random.npz").exists()
     with Executor("process", workers=2, chunk_size=4) as pool:  # another executor on resume: the same numbers
-        resumed = opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, resume=True,
-                                       executor=pool, progress=False)  # fmt: skip
+        resumed = opt.run_optimization(
+            "jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, resume=True, executor=pool, progress=False
+        )
     _same_front(tiny_result, resumed)
     assert resumed.summary()["front"] == tiny_result.summary()["front"]
     # killed after the last generation was saved but before the run was marked finished
@@ -156,8 +157,9 @@ def test_resume_after_a_kill_in_the_random_search_or_before_the_final_save(tmp_p
     assert not meta["done"] and meta["generations"] == 3 and meta["calls"] == 3
     calls = []
     monkeypatch.setattr(execution, "evaluate_batch", lambda m, x, **k: calls.append(len(x)) or real_batch(m, x, **k))
-    resumed = opt.run_optimization("jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, resume=True,
-                                   progress=False)  # fmt: skip
+    resumed = opt.run_optimization(
+        "jansen", assembly="paper", config=tiny(), checkpoint_dir=ckpt, resume=True, progress=False
+    )
     _same_front(tiny_result, resumed)
     assert resumed.summary() == tiny_result.summary()
     assert calls.count(tiny().pop) == 3  # seed 2's three generations; seed 1's are replayed from its checkpoint

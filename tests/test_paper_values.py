@@ -32,10 +32,16 @@ def test_peak_force_at_G_c_ground(paper_eval, jansen, reference):
     assert np.argmax(paper_eval.peak_force[0]) == pin
 
 
-@pytest.mark.parametrize("key,field,scale", [
-    ("duty", "duty", 1.0), ("step_mm", "step", 1e3), ("clearance_mm", "clearance", 1e3),
-    ("flatness", "flatness", 1.0), ("ripple", "ripple", 1.0),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "key,field,scale",
+    [
+        ("duty", "duty", 1.0),
+        ("step_mm", "step", 1e3),
+        ("clearance_mm", "clearance", 1e3),
+        ("flatness", "flatness", 1.0),
+        ("ripple", "ripple", 1.0),
+    ],
+)
 def test_gait_metrics_within_one_percent(paper_eval, reference, key, field, scale):
     assert rel(getattr(paper_eval, field)[0] * scale, reference["paper_mode"][key]) < 0.01
 
@@ -94,10 +100,16 @@ def test_paper_optimised_wear_within_what_the_printed_lengths_support(optimised_
     assert abs(base * 1e15 - opt["wear_total_mean_1e15_m3"]) <= half_unit(opt["wear_total_mean_1e15_m3"])
 
 
-@pytest.mark.parametrize("key,field,scale", [
-    ("duty", "duty", 1.0), ("step_mm", "step", 1e3), ("clearance_mm", "clearance", 1e3),
-    ("flatness", "flatness", 1.0), ("ripple", "ripple", 1.0),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "key,field,scale",
+    [
+        ("duty", "duty", 1.0),
+        ("step_mm", "step", 1e3),
+        ("clearance_mm", "clearance", 1e3),
+        ("flatness", "flatness", 1.0),
+        ("ripple", "ripple", 1.0),
+    ],
+)
 def test_paper_optimised_gait_to_the_printed_digits(optimised_eval, reference, key, field, scale):
     # the reference values are derived from the printed lengths on the same grid: they hold to their last digit
     expected = reference["paper_optimised"][key]

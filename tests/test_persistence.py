@@ -28,12 +28,51 @@ from linkwear.studies import paper, stages
 from linkwear.studies import sensitivity as sens
 from linkwear.studies import tolerance as tol
 
-OPTIMIZE = ["optimize", "--assembly", "paper", "--quick", "--pop", "4", "--gens", "2", "--seeds", "1", "--samples", "2",
-            "--angles", "8", "--clearance-floors", "none"]  # fmt: skip
-SOBOL = ["sensitivity", "sobol", "--assembly", "paper", "--n", "4", "--angles", "8", "--vars", "c",
-         "--nan-policy", "shrink"]  # fmt: skip
-TOLERANCE = ["tolerance", "--assembly", "paper", "--design", "b=41.5", "--sigmas", "1", "--builds", "2", "--angles",
-             "8"]  # fmt: skip
+OPTIMIZE = [
+    "optimize",
+    "--assembly",
+    "paper",
+    "--quick",
+    "--pop",
+    "4",
+    "--gens",
+    "2",
+    "--seeds",
+    "1",
+    "--samples",
+    "2",
+    "--angles",
+    "8",
+    "--clearance-floors",
+    "none",
+]
+SOBOL = [
+    "sensitivity",
+    "sobol",
+    "--assembly",
+    "paper",
+    "--n",
+    "4",
+    "--angles",
+    "8",
+    "--vars",
+    "c",
+    "--nan-policy",
+    "shrink",
+]
+TOLERANCE = [
+    "tolerance",
+    "--assembly",
+    "paper",
+    "--design",
+    "b=41.5",
+    "--sigmas",
+    "1",
+    "--builds",
+    "2",
+    "--angles",
+    "8",
+]
 ELASTICITY = ["sensitivity", "elasticity", "--assembly", "paper", "--vars", "c", "--angles", "8"]
 
 
@@ -79,8 +118,11 @@ BLOCK_NAMES = ("checkpoint.pkl", "checkpoint.npz")
 
 def test_malicious_pickles_under_every_name_never_run(tmp_path, capsys):
     marker = tmp_path / "MARKER"
-    cases = [("opt", OPTIMIZE, OPTIMIZE_NEW), ("sobol", SOBOL, ("checkpoint.npz",)),
-             ("tol", TOLERANCE, ("checkpoint.npz",))]  # fmt: skip
+    cases = [
+        ("opt", OPTIMIZE, OPTIMIZE_NEW),
+        ("sobol", SOBOL, ("checkpoint.npz",)),
+        ("tol", TOLERANCE, ("checkpoint.npz",)),
+    ]
     for folder, argv, new_names in cases:
         out = tmp_path / folder
         # 1. everything planted, the run record too: refused in one line at the first file read
@@ -117,9 +159,17 @@ def test_reproduce_refuses_planted_stage_files(tmp_path, capsys):
     marker, out = tmp_path / "MARKER", tmp_path / "repro"
     argv = ["reproduce", "--quick", "--out", str(out), "--resume"]
     for stage in recipe_paper.recipe(paper.RecipeConfig.quick_settings()):
-        for name in ("done.json", "started.json", "result.json", "result.pkl", "result.npz", "checkpoints/a.pkl",
-                     "checkpoints/shrink.npz", "checkpoints/representative.npz",
-                     "checkpoints/floor-0.85-seed-0.npz"):  # fmt: skip
+        for name in (
+            "done.json",
+            "started.json",
+            "result.json",
+            "result.pkl",
+            "result.npz",
+            "checkpoints/a.pkl",
+            "checkpoints/shrink.npz",
+            "checkpoints/representative.npz",
+            "checkpoints/floor-0.85-seed-0.npz",
+        ):
             _plant(out / "stages" / stage.name / name, marker)
     for name in (study_io.RUN, "summary.json", study_io.LOCK):
         _plant(out / name, marker)
@@ -142,27 +192,39 @@ def test_every_reader_refuses_malicious_corrupt_and_empty_files(tmp_path):
     real = tmp_path / "real.npz"
     study_io.save_arrays(real, {"x": np.arange(1000.0)}, {"format": "x"})
     truncated = real.read_bytes()[: real.stat().st_size // 2]
-    ctx = stages.Context(out=tmp_path / "r", config=paper.RecipeConfig.quick_settings(), executor=None, resume=True,
-                        log=lambda message: None)  # fmt: skip
+    ctx = stages.Context(
+        out=tmp_path / "r",
+        config=paper.RecipeConfig.quick_settings(),
+        executor=None,
+        resume=True,
+        log=lambda message: None,
+    )
     stage = recipe_paper.recipe(ctx.config)[0]
     folder = ctx.dir(stage.name)
     space = opt.design_space(load_mechanism("jansen"), opt.StudyConfig.quick())
-    problem = opt.LinkageProblem(space, opt.Criteria({}, 0.5, (0.85,) * 3), assembly="paper",
-                                 settings=Settings(angles=8))  # fmt: skip
+    problem = opt.LinkageProblem(
+        space, opt.Criteria({}, 0.5, (0.85,) * 3), assembly="paper", settings=Settings(angles=8)
+    )
     readers = {
         "result.npz": lambda: ctx.objects(stage.name),
         "result.json": lambda: ctx.result(stage.name),
         "done.json": lambda: stages.is_done(ctx, stage, "x"),
         "started.json": lambda: stages.prepare(ctx, stage, "x"),
         "blocks.npz": lambda: sens.evaluate_blocks("jansen", np.ones((1, 13)), checkpoint=folder / "blocks.npz"),
-        "seed.npz": lambda: opt.run_seed(problem, np.ones((4, space.n_var)), seed=1, gens=1, resume=True,
-                                         checkpoint=folder / "seed.npz"),
+        "seed.npz": lambda: opt.run_seed(
+            problem, np.ones((4, space.n_var)), seed=1, gens=1, resume=True, checkpoint=folder / "seed.npz"
+        ),
         "random.npz": lambda: opt.random_search(problem, 2, 1, resume=True, checkpoint=folder / "random.npz"),
     }
-    contents = {"pickle": lambda p: _plant(p, marker), "object npz": lambda p: _plant_npz_object(p, marker),
-                "empty": lambda p: p.write_bytes(b""), "garbage": lambda p: p.write_bytes(b"\x00garbage{["),
-                "truncated": lambda p: p.write_bytes(truncated), "NaN JSON": lambda p: p.write_text('{"hash": NaN}'),
-                "foreign JSON": lambda p: p.write_text("[1, 2]")}  # fmt: skip
+    contents = {
+        "pickle": lambda p: _plant(p, marker),
+        "object npz": lambda p: _plant_npz_object(p, marker),
+        "empty": lambda p: p.write_bytes(b""),
+        "garbage": lambda p: p.write_bytes(b"\x00garbage{["),
+        "truncated": lambda p: p.write_bytes(truncated),
+        "NaN JSON": lambda p: p.write_text('{"hash": NaN}'),
+        "foreign JSON": lambda p: p.write_text("[1, 2]"),
+    }
     for name, read in readers.items():
         for kind, make in contents.items():
             folder.mkdir(parents=True, exist_ok=True)
@@ -176,8 +238,19 @@ def test_every_reader_refuses_malicious_corrupt_and_empty_files(tmp_path):
 
 def test_stage_objects_round_trip_as_data_and_foreign_classes_are_refused(tmp_path, jansen):
     ev = evaluate(jansen, jansen.default_lengths(), assembly="paper", settings=Settings(angles=12, method="dense"))
-    res = sens.SobolResult(("c",), np.array([0.1]), np.array([np.nan]), np.array([0.2]), np.array([0.01]), 4, 0, 1, 2,
-                           np.array([[1.0, 2.0]]), {"name": "shrink", "scale": 0.9, "box": (0.1, np.inf)})  # fmt: skip
+    res = sens.SobolResult(
+        ("c",),
+        np.array([0.1]),
+        np.array([np.nan]),
+        np.array([0.2]),
+        np.array([0.01]),
+        4,
+        0,
+        1,
+        2,
+        np.array([[1.0, 2.0]]),
+        {"name": "shrink", "scale": 0.9, "box": (0.1, np.inf)},
+    )
     path = tmp_path / "result.npz"
     study_io.save_objects(path, {"jansen": ev, "sobol": res, "none": None})
     back = study_io.load_objects(path)
@@ -190,8 +263,9 @@ def test_stage_objects_round_trip_as_data_and_foreign_classes_are_refused(tmp_pa
     tree, arrays = study_io.to_data(ev)
     for cls in ("os:system", "subprocess:Popen", "linkwear.evaluate:evaluate", "builtins:exec"):
         tree["class"] = cls
-        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
-                                            "tree": tree})  # fmt: skip
+        study_io.save_arrays(
+            path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__, "tree": tree}
+        )
         with pytest.raises(study_io.ResultsFileError, match="holds"):
             study_io.load_objects(path)
 
@@ -314,8 +388,9 @@ def test_optimize_checkpoint_key_covers_the_description_content(tmp_path):
     opt.run_optimization(str(leg), assembly="paper", config=config, checkpoint_dir=ckpt, progress=False)
     leg.write_text(leg.read_text(encoding="utf-8").replace(GROUND, 'G = ["-a", "-l*1.02"]'), encoding="utf-8")
     with pytest.raises(InvalidInputError, match="other settings: the mechanism description leg.toml changed"):
-        opt.run_optimization(str(leg), assembly="paper", config=config, checkpoint_dir=ckpt, resume=True,
-                             progress=False)  # fmt: skip
+        opt.run_optimization(
+            str(leg), assembly="paper", config=config, checkpoint_dir=ckpt, resume=True, progress=False
+        )
 
 
 # --------------------------------------------------------------------------------------- one run, one folder
@@ -355,10 +430,17 @@ def test_a_finished_folder_needs_resume_or_force(tmp_path, capsys):
     assert main([*ELASTICITY, "--out", str(out), "--resume"]) == 0
 
 
-@pytest.mark.parametrize("argv", [
-    ["optimize"], ["sensitivity", "envelope", "--design", "b=41"], ["sensitivity", "elasticity"],
-    ["sensitivity", "sobol"], ["tolerance", "--design", "b=41"], ["reproduce"],
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["optimize"],
+        ["sensitivity", "envelope", "--design", "b=41"],
+        ["sensitivity", "elasticity"],
+        ["sensitivity", "sobol"],
+        ["tolerance", "--design", "b=41"],
+        ["reproduce"],
+    ],
+)
 def test_every_study_takes_resume_and_force(argv):
     args = build_parser().parse_args([*argv, "--resume", "--force"])
     assert args.resume is True and args.force is True
@@ -450,8 +532,9 @@ def test_a_seed_checkpoint_with_wrongly_shaped_objectives_is_refused_in_one_line
     for name, columns in (("f0", 3), ("g0", 0), ("x0", 2)):
         study_io.save_arrays(path, {**arrays, name: np.zeros((len(arrays[name]), columns))}, meta)
         with pytest.raises(study_io.ResultsFileError, match="holds malformed arrays") as info:
-            opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, resume=True,
-                                 progress=False)  # fmt: skip
+            opt.run_optimization(
+                "jansen", assembly="paper", config=config, checkpoint_dir=ckpt, resume=True, progress=False
+            )
         assert "floor-0.85-seed-0.npz" in str(info.value)
 
 
@@ -525,8 +608,9 @@ def test_a_stage_result_names_only_built_in_mechanisms(tmp_path, jansen):
     for name in (str(elsewhere), "../../elsewhere.toml", ["jansen"]):
         tree, arrays = study_io.to_data({"m": jansen})
         tree["items"][0][1]["name"] = name
-        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
-                                            "tree": tree})  # fmt: skip
+        study_io.save_arrays(
+            path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__, "tree": tree}
+        )
         with pytest.raises(study_io.ResultsFileError, match="unknown built-in mechanism"):
             study_io.load_objects(path)
 
@@ -546,8 +630,11 @@ def _stub_recipe(monkeypatch, summary: dict) -> list:
     return ran
 
 
-SUMMARY = {"claims": [], "verdict_counts": {"reproduced": 0},
-           "timing": {"compute_s": 1.0, "this_invocation_wall_s": 1.0}}  # fmt: skip
+SUMMARY = {
+    "claims": [],
+    "verdict_counts": {"reproduced": 0},
+    "timing": {"compute_s": 1.0, "this_invocation_wall_s": 1.0},
+}
 
 
 def test_a_stage_output_edited_after_it_finished_is_redone_not_trusted(tmp_path, monkeypatch, capsys):
@@ -609,8 +696,11 @@ def test_the_resume_key_covers_what_changes_numbers_and_nothing_else(tmp_path, m
     for argv in (OPTIMIZE, SOBOL, tolerance):
         files = [str(design)] if argv is tolerance else []
         base = key(argv, files)
-        for where in (["--workers", "2", "--chunk-size", "3", "--resume"], ["--scheduler", "tcp://127.0.0.1:1"],
-                      ["--force", "--chunk-size", "1"]):  # fmt: skip
+        for where in (
+            ["--workers", "2", "--chunk-size", "3", "--resume"],
+            ["--scheduler", "tcp://127.0.0.1:1"],
+            ["--force", "--chunk-size", "1"],
+        ):
             assert key([*argv, *where], files) == base, where
         for option, value in (("--angles", "9"), ("--speed", "2"), ("--load", "30"), ("--seed", "3")):
             phrase = study_io.describe_difference(base, key([*argv, option, value], files))
@@ -656,8 +746,9 @@ def test_stage_results_never_rebuild_mechanism_parts_or_imported_classes(tmp_pat
     }
     for cls, values in crafted.items():
         tree = {"$type": "dataclass", "class": cls, "fields": values}
-        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
-                                            "tree": tree})  # fmt: skip
+        study_io.save_arrays(
+            path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__, "tree": tree}
+        )
         with pytest.raises(study_io.ResultsFileError, match="holds"):
             study_io.load_objects(path)
     with pytest.raises(TypeError, match="only a built-in mechanism"):
@@ -670,24 +761,31 @@ def test_stage_result_fields_of_the_wrong_type_are_refused(tmp_path, jansen):
     ev = evaluate(jansen, jansen.default_lengths(), assembly="paper", settings=Settings(angles=12, method="dense"))
     path = tmp_path / "result.npz"
     listed = {"$type": "list", "items": [1.0]}
-    for where, wrong in ((("settings", "angles"), "12"), (("lengths",), "not an array"), (("settings",), 5),
-                         (("assembly",), 3.0), (("mechanism",), None), (("pos",), listed)):  # fmt: skip
+    for where, wrong in (
+        (("settings", "angles"), "12"),
+        (("lengths",), "not an array"),
+        (("settings",), 5),
+        (("assembly",), 3.0),
+        (("mechanism",), None),
+        (("pos",), listed),
+    ):
         tree, arrays = study_io.to_data(ev)
         node = tree
         for name in where[:-1]:
             node = node["fields"][name]
         node["fields"][where[-1]] = wrong
-        study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
-                                            "tree": tree})  # fmt: skip
+        study_io.save_arrays(
+            path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__, "tree": tree}
+        )
         with pytest.raises(study_io.ResultsFileError, match=f"{where[-1]} that is a") as info:
             study_io.load_objects(path)
         assert "\n" not in str(info.value) and "result.npz" in str(info.value)
     tree, arrays = study_io.to_data(ev)
     tree["fields"]["pos"] = None  # None where the annotation allows it
-    study_io.save_arrays(path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__,
-                                        "tree": tree})  # fmt: skip
+    study_io.save_arrays(
+        path, arrays, {"format": study_io.OBJECTS_FORMAT, "linkwear": study_io.__version__, "tree": tree}
+    )
     assert study_io.load_objects(path).pos is None
-
 
 
 def test_a_fifo_in_place_of_a_json_record_is_refused_not_waited_on(tmp_path):

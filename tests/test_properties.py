@@ -20,8 +20,18 @@ def test_outputs_finite_where_assembled_and_flagged_otherwise(factors, mode, met
     ev = evaluate(JANSEN, lengths, assembly=mode, settings=SETTINGS[method])
     if ev.assembles[0]:
         assert ev.margin[0] >= 0
-        for name in ("pin_force", "crank_torque", "wear_mean", "wear_exact", "rotation", "duty", "step",
-                     "clearance", "flatness", "ripple"):  # fmt: skip
+        for name in (
+            "pin_force",
+            "crank_torque",
+            "wear_mean",
+            "wear_exact",
+            "rotation",
+            "duty",
+            "step",
+            "clearance",
+            "flatness",
+            "ripple",
+        ):
             assert np.all(np.isfinite(getattr(ev, name))), name
         # cond(Φ_qᵀ) is the dense path's alone; the fast path leaves it NaN by design
         assert np.all(np.isfinite(ev.cond)) == (method == "dense")

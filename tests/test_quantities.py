@@ -16,10 +16,22 @@ from linkwear.studies import paper_claims, paper_findings
 SMALL = Settings(angles=40, method="dense")
 
 FRONT_CSV_METRICS = (
-    "f1", "f2", "flatness", "ripple", "step_mm", "clearance_mm", "duty", "wear_total_m3", "wear_peak_m3",
-    "wear_total_mean_m3", "wear_total_exact_m3", "crank_torque_peak_Nm", "assembly_margin", "wear_reduction",
+    "f1",
+    "f2",
+    "flatness",
+    "ripple",
+    "step_mm",
+    "clearance_mm",
+    "duty",
+    "wear_total_m3",
+    "wear_peak_m3",
+    "wear_total_mean_m3",
+    "wear_total_exact_m3",
+    "crank_torque_peak_Nm",
+    "assembly_margin",
+    "wear_reduction",
     "max_link_change",
-)  # fmt: skip
+)
 """The quantity columns of front.csv as issued (after design, seed and the lengths {link}_mm)."""
 
 
@@ -88,20 +100,33 @@ def test_the_metrics_records_and_front_csv_columns_map_to_the_table(jansen, batc
     one = {k: v[0] for k, v in metrics.items()}
     record = optimize.metric_record(one)
     names = [quantities.from_contract("summary_json", key).name for key in record]
-    assert record == {quantities.quantity(n).contracts["summary_json"]: float(quantities.quantity(n).to_record(one[n]))
-                      for n in names}  # the table gives the record: names, units and values, bit for bit # fmt: skip
+    assert record == {
+        quantities.quantity(n).contracts["summary_json"]: float(quantities.quantity(n).to_record(one[n])) for n in names
+    }  # the table gives the record: names, units and values, bit for bit
     assert set(optimize.METRICS) <= set(QUANTITIES)  # summary.json's "changes" are keyed by them
     front = quantities.contract_names("front_csv")
     assert set(FRONT_CSV_METRICS) <= set(front) and quantities.quantity("lengths").contracts["front_csv"] == "{link}_mm"
 
 
 def test_the_front_csv_columns_and_scales_come_from_the_table():
-    names = ("flatness", "ripple", "step", "clearance", "duty", "wear_total", "wear_peak", "wear_total_mean",
-             "wear_total_exact", "crank_torque_peak", "margin")  # fmt: skip
+    names = (
+        "flatness",
+        "ripple",
+        "step",
+        "clearance",
+        "duty",
+        "wear_total",
+        "wear_peak",
+        "wear_total_mean",
+        "wear_total_exact",
+        "crank_torque_peak",
+        "margin",
+    )
     columns = [quantities.csv_column(n) for n in names]
     assert [c for c, _ in columns] == list(FRONT_CSV_METRICS[2:-2])
-    assert dict(zip(names, (s for _, s in columns), strict=True)) == {n: 1e3 if n in ("step", "clearance") else 1.0
-                                                                       for n in names}  # fmt: skip
+    assert dict(zip(names, (s for _, s in columns), strict=True)) == {
+        n: 1e3 if n in ("step", "clearance") else 1.0 for n in names
+    }
     with pytest.raises(MissingQuantityError):
         quantities.csv_column("cond_max")
 
@@ -145,11 +170,36 @@ def _results(record) -> dict:
     return {"paper": mode, "strandbeest": mode}
 
 
-RECORD_CLAIMS = ("jansen_duty", "jansen_step", "jansen_clearance", "jansen_flatness", "jansen_ripple",
-                 "jansen_wear_total", "mean_force_gap", "crank_share", "peak_force_G", "peak_force_pin",
-                 "peak_force_range", "torque_peak", "torque_integral", "cond_max", "n_ill", "energy_torque",
-                 "power_balance", "assembly_mode", "paper_design_physical", "opt_flatness", "opt_step", "r_wear",
-                 "r_peak", "r_step", "r_link", "life_gain", "pin_change_range", "opt_peak_pin")  # fmt: skip
+RECORD_CLAIMS = (
+    "jansen_duty",
+    "jansen_step",
+    "jansen_clearance",
+    "jansen_flatness",
+    "jansen_ripple",
+    "jansen_wear_total",
+    "mean_force_gap",
+    "crank_share",
+    "peak_force_G",
+    "peak_force_pin",
+    "peak_force_range",
+    "torque_peak",
+    "torque_integral",
+    "cond_max",
+    "n_ill",
+    "energy_torque",
+    "power_balance",
+    "assembly_mode",
+    "paper_design_physical",
+    "opt_flatness",
+    "opt_step",
+    "r_wear",
+    "r_peak",
+    "r_step",
+    "r_link",
+    "life_gain",
+    "pin_change_range",
+    "opt_peak_pin",
+)
 
 
 def test_every_claim_look_up_of_an_evaluate_record_resolves(record):

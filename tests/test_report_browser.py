@@ -22,8 +22,17 @@ from test_reproduce import quick_run
 
 CHROMIUM = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
 ARTIFACTS = Path(os.environ.get("LINKWEAR_TEST_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts"))
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-         "--disable-sync", "--no-first-run", "--disable-extensions", "--disable-default-apps"]  # fmt: skip
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-extensions",
+    "--disable-default-apps",
+]
 WIDTH = 1400
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
@@ -67,8 +76,7 @@ def probed(report, tmp_path_factory):
     probed = text.replace("<head>", "<head>" + PROBE_HEAD, 1).replace("</body>", PROBE_TAIL + "</body>", 1)
     page = alone / "report.html"
     page.write_text(probed, encoding="utf-8")
-    run = _chromium(tmp_path, f"--window-size={WIDTH},1000", "--virtual-time-budget=20000", "--dump-dom",
-                    page.as_uri())  # fmt: skip
+    run = _chromium(tmp_path, f"--window-size={WIDTH},1000", "--virtual-time-budget=20000", "--dump-dom", page.as_uri())
     found = re.search(r'<pre id="lw-probe">(.*?)</pre>', run.stdout, re.S)
     assert found, f"the probe did not run; chromium said: {run.stderr[-2000:]}"
     return text, json.loads(html.unescape(found.group(1)))
@@ -96,8 +104,9 @@ def test_screenshot_is_kept(report, tmp_path):
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     shot = ARTIFACTS / "report-quick.png"
     shot.unlink(missing_ok=True)
-    run = _chromium(tmp_path, f"--window-size={WIDTH},5000", "--hide-scrollbars", f"--screenshot={shot}",
-                    report.as_uri())  # fmt: skip
+    run = _chromium(
+        tmp_path, f"--window-size={WIDTH},5000", "--hide-scrollbars", f"--screenshot={shot}", report.as_uri()
+    )
     assert shot.is_file(), run.stderr[-2000:]
     with Image.open(shot) as im:
         assert im.size == (WIDTH, 5000)

@@ -33,17 +33,77 @@ from linkwear.studies import paper_claims as pc
 
 CLAIM_KEYS = ("claim", "paper", "linkwear", "difference", "verdict")
 
-PAPER_FIGURES = ("fig:schematic", "fig:kin", "fig:dyn", "fig:pareto", "fig:cmp", "fig:sens", "fig:sobol", "fig:tol",
-                 "fig:verify", "fig:conv")  # fmt: skip
+PAPER_FIGURES = (
+    "fig:schematic",
+    "fig:kin",
+    "fig:dyn",
+    "fig:pareto",
+    "fig:cmp",
+    "fig:sens",
+    "fig:sobol",
+    "fig:tol",
+    "fig:verify",
+    "fig:conv",
+)
 """Every \\label{fig:...} of the paper's LaTeX source."""
 PAPER_TABLES = ("tab:holy", "tab:param", "tab:nsga", "tab:cmp", "tab:lengths", "tab:family", "tab:perjoint")
 """Every \\label{tab:...} of the paper's LaTeX source."""
 
 PAPER_NUMBERS = (
-    0.56, 0.59, 0.28, 0.58, 0.19, 0.15, 0.29, 0.48, 0.14, 0.03, 0.04, 2.3, 0.0281, 0.0204, 0.0956, 0.0406, 43.3,
-    51.6, 25.7, 21.9, 0.202, 0.186, 0.08, 0.57, 0.44, 0.46, 0.54, 0.49, 0.357, 0.279, 0.275, 0.038, 0.18, 2500, 243,
-    1e-4, 0.85, 0.76, 0.39, 0.43, 0.24, 0.32, 47.6, 17.0, 48.0, 0.24, 1e3, 7, 35.48, 15.64, -0.85, -0.20, -0.82,
-)  # fmt: skip
+    0.56,
+    0.59,
+    0.28,
+    0.58,
+    0.19,
+    0.15,
+    0.29,
+    0.48,
+    0.14,
+    0.03,
+    0.04,
+    2.3,
+    0.0281,
+    0.0204,
+    0.0956,
+    0.0406,
+    43.3,
+    51.6,
+    25.7,
+    21.9,
+    0.202,
+    0.186,
+    0.08,
+    0.57,
+    0.44,
+    0.46,
+    0.54,
+    0.49,
+    0.357,
+    0.279,
+    0.275,
+    0.038,
+    0.18,
+    2500,
+    243,
+    1e-4,
+    0.85,
+    0.76,
+    0.39,
+    0.43,
+    0.24,
+    0.32,
+    47.6,
+    17.0,
+    48.0,
+    0.24,
+    1e3,
+    7,
+    35.48,
+    15.64,
+    -0.85,
+    -0.20,
+    -0.82,
+)
 """The numbers the paper's abstract and results state (its \\newcommand macros and Sections 3-6), as fractions."""
 
 
@@ -164,7 +224,7 @@ def test_report_holds_every_section_claim_and_figure(quick, summary):
         assert html.escape(entry["claim"]) in text, entry["id"]
     assert text.count("data:image/png;base64,") == sum(n.endswith(".png") for n in summary["files"]["figures"])
     assert text.count("data:image/gif;base64,") == 1
-    assert "src=\"figures/" not in text and "http://" not in text and "https://" not in text  # nothing external
+    assert 'src="figures/' not in text and "http://" not in text and "https://" not in text  # nothing external
     for key in ("linkwear", "numpy", "pymoo", "SALib"):
         assert summary["versions"][key] in text
 
@@ -205,8 +265,10 @@ def test_expected_findings_are_notes_not_errors(quick):
     # the paper's optimised lengths are not a physical leg: a finding, said once, as a note
     notes = [ln for ln in err.splitlines() if "do not assemble" in ln]
     assert len(notes) == 2, notes  # the evaluation, and the drawing of both modes
-    assert any("figures-modes: note: the paper's optimised lengths do not assemble in mode 'strandbeest'" in ln
-               and "J5" in ln for ln in notes), notes  # fmt: skip
+    assert any(
+        "figures-modes: note: the paper's optimised lengths do not assemble in mode 'strandbeest'" in ln and "J5" in ln
+        for ln in notes
+    ), notes
     assert "The design does not assemble" not in err  # the wording of an AssemblyError (exit 1 elsewhere)
     for line in err.splitlines():
         assert not re.search(r"\b(error|warning|traceback|exception)\b", line, re.I), line
@@ -218,8 +280,16 @@ def _section(text: str, start: str, end: str) -> str:
 
 def test_report_reads_findings_then_claims_then_settings(quick, summary):
     text = (quick / "report.html").read_text(encoding="utf-8")
-    order = ["id='findings'", "id='wrong'", "id='physical'", "id='modes'", "id='claims'", "id='run'",
-             "id='figures'", "id='tables'"]  # fmt: skip
+    order = [
+        "id='findings'",
+        "id='wrong'",
+        "id='physical'",
+        "id='modes'",
+        "id='claims'",
+        "id='run'",
+        "id='figures'",
+        "id='tables'",
+    ]
     positions = [text.index(anchor) for anchor in order]
     assert positions == sorted(positions), "findings, then the claims table, then settings, seeds and versions"
     assert text.index("<table") > text.index("id='findings'")  # nothing but the lead before the findings
@@ -254,8 +324,15 @@ def test_findings_follow_the_results(quick, summary):
     assert any("up to 4321" in t for t in wrong) and any("only k -2 % does" in t for t in wrong)
     by_id["k_assembly"]["verdict"] = "reproduced"  # a claim that holds is not listed as wrong
     assert len(paper_findings.paper_errors(changed["claims"], changed["findings"])) == len(wrong) - 1
-    page = render_report(changed, [], quick, figures=recipe_paper.FIGURES, mode_figures=recipe_paper.MODE_FIGURES,
-                         gif=recipe_paper.GIF, modes=paper.MODES)  # fmt: skip
+    page = render_report(
+        changed,
+        [],
+        quick,
+        figures=recipe_paper.FIGURES,
+        mode_figures=recipe_paper.MODE_FIGURES,
+        gif=recipe_paper.GIF,
+        modes=paper.MODES,
+    )
     assert "duty of 0.777" in _section(page, "id='findings'", "id='claims'")
 
 
@@ -385,8 +462,13 @@ def test_verify_stage_without_exudyn(tmp_path, monkeypatch):
         raise verify.MissingDependencyError("The Exudyn cross-check needs the optional package exudyn.")
 
     monkeypatch.setattr(verify, "import_exudyn", missing)
-    ctx = stages.Context(out=tmp_path, config=paper.RecipeConfig.quick_settings(), executor=Executor(), resume=False,
-                        log=lambda message: None)  # fmt: skip
+    ctx = stages.Context(
+        out=tmp_path,
+        config=paper.RecipeConfig.quick_settings(),
+        executor=Executor(),
+        resume=False,
+        log=lambda message: None,
+    )
     study_io.write_json(ctx.dir("optimize-strandbeest") / "result.json", {"representative": None})
     paper._stage_verify(ctx, "strandbeest")
     record = ctx.result("verify-strandbeest")

@@ -108,9 +108,13 @@ def test_nan_policy_indicator_without_failures_analyses_the_output():
 
 @pytest.mark.parametrize(
     "kwargs, word",
-    [({"n": 100}, "power of 2"), ({"n": 2}, "power of 2"), ({"nan_policy": "drop"}, "nan_policy"),
-     ({"seed": -1}, "seed")],
-)  # fmt: skip
+    [
+        ({"n": 100}, "power of 2"),
+        ({"n": 2}, "power of 2"),
+        ({"nan_policy": "drop"}, "nan_policy"),
+        ({"seed": -1}, "seed"),
+    ],
+)
 def test_sobol_rejects_bad_options(kwargs, word):
     with pytest.raises(InvalidInputError, match=word):
         sens.sobol_analyze(ishigami, ISHIGAMI, **{"n": 64, **kwargs})
@@ -134,8 +138,7 @@ def test_linkwear_sobol_policies_about_jansen(jansen):
     assert res.policy["box_used"] == pytest.approx(0.1 * 0.9 ** res.policy["shrink_steps"])
     half = (res.bounds[:, 1] - res.bounds[:, 0]) / 2 / base[[jansen.length_names.index(n) for n in res.names]]
     assert np.allclose(half, res.policy["box_used"]) and np.all(np.isfinite(res.ST))
-    ind = sens.sobol_study(jansen, base, n=8, assembly="paper", settings=FAST, nan_policy="indicator",
-                           progress=False)  # fmt: skip
+    ind = sens.sobol_study(jansen, base, n=8, assembly="paper", settings=FAST, nan_policy="indicator", progress=False)
     assert ind.policy["quantity"] == "indicator" and ind.policy["n_failed"] == res.policy["n_failed"]
     assert ind.names[int(np.argmax(ind.ST))] in ("c", "k")
 
@@ -148,8 +151,9 @@ def _ln_w(jansen, lengths, settings):
 @pytest.mark.parametrize("step", [0.01, 0.02])
 def test_elasticity_equals_independent_central_differences(jansen, step):
     base = jansen.default_lengths()
-    res = sens.elasticity(jansen, base, variables=["c", "h"], step=step, assembly="paper", settings=FAST,
-                          progress=False)  # fmt: skip
+    res = sens.elasticity(
+        jansen, base, variables=["c", "h"], step=step, assembly="paper", settings=FAST, progress=False
+    )
     for n, name in enumerate(res.names):
         i = jansen.length_names.index(name)
         up, down = base.copy(), base.copy()
@@ -186,8 +190,9 @@ def test_envelope_matches_independent_evaluations_and_band(jansen, reference):
     optimised = jansen.lengths(reference["paper_optimised"]["lengths_mm"])
     base = jansen.default_lengths()
     speeds, loads = 2 * np.pi * np.array([0.5, 4.0]), np.array([5.0, 100.0])
-    res = sens.envelope(jansen, optimised, base, speeds=speeds, loads=loads, assembly="paper", settings=FAST,
-                        progress=False)  # fmt: skip
+    res = sens.envelope(
+        jansen, optimised, base, speeds=speeds, loads=loads, assembly="paper", settings=FAST, progress=False
+    )
     s = Settings(angles=FAST.angles, method="dense", omega=speeds[1], load=loads[0])
     w = evaluate(jansen, np.stack([optimised, base]), assembly="paper", settings=s).wear_total_mean
     assert res.reduction[1, 0] == pytest.approx(1 - w[0] / w[1], rel=1e-12)
@@ -196,16 +201,25 @@ def test_envelope_matches_independent_evaluations_and_band(jansen, reference):
 
 def test_envelope_of_a_design_against_itself_is_zero(jansen):
     base = jansen.default_lengths()
-    res = sens.envelope(jansen, base, base, speeds=[2.0, 20.0], loads=[0.0, 50.0], assembly="paper",
-                        settings=FAST, progress=False)  # fmt: skip
+    res = sens.envelope(
+        jansen, base, base, speeds=[2.0, 20.0], loads=[0.0, 50.0], assembly="paper", settings=FAST, progress=False
+    )
     assert np.array_equal(res.reduction, np.zeros((2, 2)))
 
 
 def test_envelope_band_at_the_papers_corners(jansen, reference):
     """Paper: 48-56 % over 0.5-4 rev/s x 5-100 N; the issue accepts 45-58 % (measured 47.2-55.5 %, 8 x 8)."""
     optimised = jansen.lengths(reference["paper_optimised"]["lengths_mm"])
-    res = sens.envelope(jansen, optimised, jansen.default_lengths(), speeds=2 * np.pi * np.array([0.5, 4.0]),
-                        loads=[5.0, 100.0], assembly="paper", settings=PAPER_GRID, progress=False)  # fmt: skip
+    res = sens.envelope(
+        jansen,
+        optimised,
+        jansen.default_lengths(),
+        speeds=2 * np.pi * np.array([0.5, 4.0]),
+        loads=[5.0, 100.0],
+        assembly="paper",
+        settings=PAPER_GRID,
+        progress=False,
+    )
     lo, hi = res.band
     assert 0.45 <= lo <= hi <= 0.58
 
@@ -226,9 +240,14 @@ def test_designs_resolve_from_summaries_files_and_items(jansen, tmp_path):
 
 @pytest.mark.parametrize(
     "content, word",
-    [(None, "neither an existing file"), ("{}", "lengths_mm"), ("[1, 2]", "JSON object"), ("{bad", "cannot be read"),
-     ('{"lengths_mm": [1, 2]}', "list of 13")],
-)  # fmt: skip
+    [
+        (None, "neither an existing file"),
+        ("{}", "lengths_mm"),
+        ("[1, 2]", "JSON object"),
+        ("{bad", "cannot be read"),
+        ('{"lengths_mm": [1, 2]}', "list of 13"),
+    ],
+)
 def test_designs_reject_bad_files(jansen, tmp_path, content, word):
     path = tmp_path / "d.json"
     if content is not None:
@@ -263,8 +282,25 @@ SMALL = ["--assembly", "paper", "--angles", "30"]
 
 def test_cli_envelope_writes_band_figure_and_csv(tmp_path, dense):
     out = tmp_path / "env"
-    assert main(["sensitivity", "envelope", *SMALL, "--design", *OPT, "--speeds", "1", "2", "--loads", "0:20:2",
-                 "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "sensitivity",
+                "envelope",
+                *SMALL,
+                "--design",
+                *OPT,
+                "--speeds",
+                "1",
+                "2",
+                "--loads",
+                "0:20:2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     lo, hi = summary["band"]
     assert lo <= hi and summary["speeds_rev_s"] == [1.0, 2.0] and summary["loads_N"] == [0.0, 20.0]
@@ -283,8 +319,27 @@ def test_cli_sobol_records_policy_and_is_repeatable(tmp_path, dense):
     runs = []
     for name in ("a", "b"):
         out = tmp_path / name
-        assert main(["sensitivity", "sobol", *SMALL, "--n", "4", "--vars", "c", "k", "--nan-policy", "indicator",
-                     "--seed", "7", "--out", str(out)]) == 0  # fmt: skip
+        assert (
+            main(
+                [
+                    "sensitivity",
+                    "sobol",
+                    *SMALL,
+                    "--n",
+                    "4",
+                    "--vars",
+                    "c",
+                    "k",
+                    "--nan-policy",
+                    "indicator",
+                    "--seed",
+                    "7",
+                    "--out",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         runs.append(json.loads((out / "summary.json").read_text()))
         assert not (out / "checkpoint.npz").exists() and (out / "sobol.png").exists()
     assert runs[0]["indices"] == runs[1]["indices"] and runs[0]["policy"]["quantity"] == "indicator"

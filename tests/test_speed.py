@@ -24,8 +24,9 @@ def test_a_seed_checkpoint_serialises_each_evaluation_once_over_the_whole_run(tm
     # one save per generation, each holding every evaluation so far: re-serialising them all each time made the
     # saves grow with the square of the generations (16 % of a 60-generation run's CPU at population 100)
     gens = 8
-    config = opt.StudyConfig.quick(pop=6, gens=gens, seeds=1, samples=4, clearance_floors=(0.85,),
-                                   settings=Settings(angles=24))  # fmt: skip
+    config = opt.StudyConfig.quick(
+        pop=6, gens=gens, seeds=1, samples=4, clearance_floors=(0.85,), settings=Settings(angles=24)
+    )
     plain = opt.run_optimization("jansen", assembly="paper", config=config, progress=False)
     shapes = _count_npy_writes(monkeypatch)
     ckpt = tmp_path / "checkpoints"
@@ -36,8 +37,9 @@ def test_a_seed_checkpoint_serialises_each_evaluation_once_over_the_whole_run(tm
     evaluations = sum(len(s) == 2 and s[0] == 6 for s in shapes)  # the (pop, n) arrays x, f, g of each call
     assert evaluations == 3 * calls, (evaluations, calls)  # each once (it was 3 * calls * (calls + 1) / 2 + ...)
     # and the checkpoint still resumes to the same front, like the run without one
-    resumed = opt.run_optimization("jansen", assembly="paper", config=config, checkpoint_dir=ckpt, resume=True,
-                                   progress=False)  # fmt: skip
+    resumed = opt.run_optimization(
+        "jansen", assembly="paper", config=config, checkpoint_dir=ckpt, resume=True, progress=False
+    )
     assert np.array_equal(resumed.front.f, result.front.f) and np.array_equal(plain.front.f, result.front.f)
 
 
@@ -45,8 +47,13 @@ def test_an_archive_reads_back_member_for_member_as_numpy_savez_writes_it(tmp_pa
     import io
     import zipfile
 
-    arrays = {"f": np.asfortranarray(np.arange(6.0).reshape(2, 3)), "s": np.array(["a", "bc"]),
-              "b": np.ones(3, bool), "é": np.zeros((0, 3)), "i": np.int64(5)}  # fmt: skip
+    arrays = {
+        "f": np.asfortranarray(np.arange(6.0).reshape(2, 3)),
+        "s": np.array(["a", "bc"]),
+        "b": np.ones(3, bool),
+        "é": np.zeros((0, 3)),
+        "i": np.int64(5),
+    }
     archive = study_io.ArrayArchive()
     for name, value in list(arrays.items())[:2]:
         archive.add(name, value)

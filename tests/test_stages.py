@@ -100,7 +100,8 @@ def test_stages_side_by_side_in_worker_processes_give_what_one_at_a_time_gives(t
         assert "source-cde: made cde" in lines.getvalue()  # a worker's notes reach the runner's stream
     for name, record in results[1].items():
         assert {k: v for k, v in record.items() if k != "pid"} == {
-            k: v for k, v in results[2][name].items() if k != "pid"}  # fmt: skip
+            k: v for k, v in results[2][name].items() if k != "pid"
+        }
     assert results[2]["reader-ab"]["value"] == 20 and results[2]["reader-cde"]["value"] == 30
     pids = {r["pid"] for r in results[2].values()}
     assert len(pids) >= 2 and __import__("os").getpid() not in pids  # in workers, not here

@@ -79,9 +79,10 @@ def test_every_json_command_has_a_case():
 
 
 @pytest.mark.parametrize(
-    "command,extra,codes", [(c, e, k) for c, cases in CASES.items() for e, k in cases],
+    "command,extra,codes",
+    [(c, e, k) for c, cases in CASES.items() for e, k in cases],
     ids=[" ".join(c + tuple(e)) for c, cases in CASES.items() for e, _ in cases],
-)  # fmt: skip
+)
 def test_json_output_is_strict(command, extra, codes, tmp_path):
     if command == ("verify",):
         pytest.importorskip("exudyn")
@@ -104,5 +105,7 @@ def test_json_output_is_strict(command, extra, codes, tmp_path):
             assert document["cond_max"] is None and "fast path" in reasons["cond_max"]
         if document["assembles"]:
             assert isinstance(document["singular"], bool)
-            assert document["crank_torque_min_Nm"] is None or document["crank_torque_min_Nm"] <= (
-                document["crank_torque_max_Nm"])
+            assert (
+                document["crank_torque_min_Nm"] is None
+                or document["crank_torque_min_Nm"] <= (document["crank_torque_max_Nm"])
+            )

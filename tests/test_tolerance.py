@@ -22,8 +22,17 @@ def optimised(jansen, reference):
 @pytest.fixture(scope="module")
 def near_limit(jansen, optimised):
     """Jansen in paper mode sits 2 % from losing assembly (k): σ = 2 % breaks some builds."""
-    return tol.tolerance(jansen, jansen.default_lengths(), jansen.default_lengths(), sigmas_pct=[0.5, 2.0],
-                         builds=60, seed=11, assembly="paper", settings=FAST, progress=False)  # fmt: skip
+    return tol.tolerance(
+        jansen,
+        jansen.default_lengths(),
+        jansen.default_lengths(),
+        sigmas_pct=[0.5, 2.0],
+        builds=60,
+        seed=11,
+        assembly="paper",
+        settings=FAST,
+        progress=False,
+    )
 
 
 def test_sigma_is_the_standard_deviation_of_the_relative_error():
@@ -38,8 +47,9 @@ def test_builds_carry_the_drawn_errors(jansen, near_limit):
     idx = [jansen.length_names.index(n) for n in near_limit.names]
     relative = near_limit.lengths[..., idx] / jansen.default_lengths()[idx] - 1
     assert np.allclose(relative, near_limit.errors, rtol=0, atol=1e-14)
-    assert np.all(near_limit.lengths[..., [jansen.length_names.index(n) for n in "alm"]]
-                  == jansen.default_lengths()[[0, 11, 12]])  # fmt: skip
+    assert np.all(
+        near_limit.lengths[..., [jansen.length_names.index(n) for n in "alm"]] == jansen.default_lengths()[[0, 11, 12]]
+    )
 
 
 def test_builds_that_do_not_assemble_are_counted_not_dropped(near_limit):
@@ -86,8 +96,14 @@ def test_a_resumed_run_equals_an_uninterrupted_one(jansen, optimised, tmp_path, 
     from linkwear.studies import sensitivity
 
     monkeypatch.setattr(sensitivity, "BLOCK", 10)
-    kwargs = {"sigmas_pct": [1.0, 2.0], "builds": 15, "seed": 2, "assembly": "paper", "settings": FAST,
-              "progress": False}  # fmt: skip
+    kwargs = {
+        "sigmas_pct": [1.0, 2.0],
+        "builds": 15,
+        "seed": 2,
+        "assembly": "paper",
+        "settings": FAST,
+        "progress": False,
+    }
     full = tol.tolerance(jansen, optimised, jansen.default_lengths(), **kwargs)
     path = tmp_path / "ck.npz"
     calls, stop = [], [3]  # the reference designs, one block of 10 builds, then the interruption
@@ -112,27 +128,41 @@ def test_a_resumed_run_equals_an_uninterrupted_one(jansen, optimised, tmp_path, 
 
 @pytest.mark.parametrize(
     "kwargs, word",
-    [({"sigmas_pct": [0.0]}, "sigmas_pct"), ({"sigmas_pct": [50]}, "sigmas_pct"), ({"sigmas_pct": []}, "sigmas_pct"),
-     ({"builds": 1}, "builds"), ({"builds": 2.5}, "builds"), ({"floor": 1.5}, "floor"),
-     ({"variables": ["zz"]}, "variables"), ({"wear": "max"}, "wear"), ({"seed": -2}, "seed")],
-)  # fmt: skip
+    [
+        ({"sigmas_pct": [0.0]}, "sigmas_pct"),
+        ({"sigmas_pct": [50]}, "sigmas_pct"),
+        ({"sigmas_pct": []}, "sigmas_pct"),
+        ({"builds": 1}, "builds"),
+        ({"builds": 2.5}, "builds"),
+        ({"floor": 1.5}, "floor"),
+        ({"variables": ["zz"]}, "variables"),
+        ({"wear": "max"}, "wear"),
+        ({"seed": -2}, "seed"),
+    ],
+)
 def test_tolerance_rejects_bad_options(jansen, optimised, kwargs, word):
     """The library names the parameter (the CLI names its flag: test_the_cli_names_the_flag)."""
     with pytest.raises(InvalidInputError, match=f"'{word}'") as error:
-        tol.tolerance(jansen, optimised, jansen.default_lengths(), **{"builds": 4, "assembly": "paper",
-                      "settings": FAST, "progress": False, **kwargs})  # fmt: skip
+        tol.tolerance(
+            jansen,
+            optimised,
+            jansen.default_lengths(),
+            **{"builds": 4, "assembly": "paper", "settings": FAST, "progress": False, **kwargs},
+        )
     assert "--" not in str(error.value) and error.value.parameter == word
 
 
 @pytest.mark.parametrize(
     "argv, flag",
-    [(["tolerance", "--design", "a=30", "--builds", "1"], "--builds must be an integer >= 2"),
-     (["tolerance", "--design", "a=30", "--floor", "2"], "--floor must be a number in [0, 1]"),
-     (["tolerance", "--design", "a=30", "--sigmas", "0"], "--sigmas must be a number in (0, 10]"),
-     (["tolerance", "--design", "a=30", "--vars", "zz"], "--vars must be link names of the mechanism"),
-     (["sensitivity", "sobol", "--n", "100"], "--n must be a power of 2 >= 4"),
-     (["sensitivity", "elasticity", "--step", "0.7"], "--step must be a number in (0, 0.5)")],
-)  # fmt: skip
+    [
+        (["tolerance", "--design", "a=30", "--builds", "1"], "--builds must be an integer >= 2"),
+        (["tolerance", "--design", "a=30", "--floor", "2"], "--floor must be a number in [0, 1]"),
+        (["tolerance", "--design", "a=30", "--sigmas", "0"], "--sigmas must be a number in (0, 10]"),
+        (["tolerance", "--design", "a=30", "--vars", "zz"], "--vars must be link names of the mechanism"),
+        (["sensitivity", "sobol", "--n", "100"], "--n must be a power of 2 >= 4"),
+        (["sensitivity", "elasticity", "--step", "0.7"], "--step must be a number in (0, 0.5)"),
+    ],
+)
 def test_the_cli_names_the_flag(argv, flag, tmp_path, capsys):
     from linkwear.cli import main
 
@@ -143,8 +173,9 @@ def test_the_cli_names_the_flag(argv, flag, tmp_path, capsys):
 
 def test_design_must_assemble(jansen, optimised):
     with pytest.raises(InvalidInputError, match="design does not assemble"):
-        tol.tolerance(jansen, optimised, jansen.default_lengths(), builds=4, assembly="strandbeest", settings=FAST,
-                      progress=False)  # fmt: skip
+        tol.tolerance(
+            jansen, optimised, jansen.default_lengths(), builds=4, assembly="strandbeest", settings=FAST, progress=False
+        )
 
 
 @pytest.fixture
@@ -161,8 +192,24 @@ OPT = ["b=40.5", "c=48.3", "d=38.2", "e=39.7", "f=45.6", "g=29.4", "h=49.5", "i=
 
 def test_cli_tolerance_writes_levels_builds_and_figure(tmp_path, dense):
     out = tmp_path / "tol"
-    argv = ["tolerance", "--assembly", "paper", "--angles", "30", "--design", *OPT, "--builds", "6", "--sigmas",
-            "1", "2", "--seed", "9", "--out", str(out)]  # fmt: skip
+    argv = [
+        "tolerance",
+        "--assembly",
+        "paper",
+        "--angles",
+        "30",
+        "--design",
+        *OPT,
+        "--builds",
+        "6",
+        "--sigmas",
+        "1",
+        "2",
+        "--seed",
+        "9",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
     keys = {"sigma_pct", "builds", "assemble_fraction", "feasible_fraction", "mean_reduction", "p5_reduction"}
@@ -173,9 +220,13 @@ def test_cli_tolerance_writes_levels_builds_and_figure(tmp_path, dense):
 
 @pytest.mark.parametrize(
     "extra, word",
-    [(["--sigmas", "-1"], "--sigmas"), (["--builds", "0"], "--builds"), (["--floor", "2"], "--floor"),
-     ([], "--design")],
-)  # fmt: skip
+    [
+        (["--sigmas", "-1"], "--sigmas"),
+        (["--builds", "0"], "--builds"),
+        (["--floor", "2"], "--floor"),
+        ([], "--design"),
+    ],
+)
 def test_cli_tolerance_rejects_bad_values(tmp_path, capsys, dense, extra, word):
     design = ["--design", *OPT] if word != "--design" else []
     assert main(["tolerance", "--assembly", "paper", *design, *extra, "--out", str(tmp_path)]) == 2

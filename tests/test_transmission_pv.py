@@ -31,8 +31,9 @@ def test_the_dense_values_are_the_reference_functions_on_its_traces(jansen, jans
     mu = kinematics.transmission_angle(jansen, ev.lengths, ev.pos)
     np.testing.assert_allclose(ev.transmission_angle, mu, rtol=1e-12, atol=0)
     np.testing.assert_allclose(ev.transmission_angle_min_steps, mu.min(axis=1), rtol=1e-12, atol=0)
-    np.testing.assert_allclose(ev.transmission_angle_min, np.arccos(np.max(np.abs(np.cos(mu)), axis=(1, 2))),
-                               rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(
+        ev.transmission_angle_min, np.arccos(np.max(np.abs(np.cos(mu)), axis=(1, 2))), rtol=1e-12
+    )
     kin = kinematics.solve(jansen, ev.lengths, ev.assembly, ev.theta, DENSE.omega)
     motion = dynamics.body_motion(jansen, kin, dynamics.mass_properties(jansen, kin.pos[:, 0], DENSE.line_density))
     rate = _relative_angles(jansen, motion, motion.phi_vel)
@@ -60,8 +61,9 @@ def test_jansens_leg_is_flagged_below_30_degrees_at_j4(jansen, mode):
     steps = record["transmission_angle_min_steps_deg"]
     assert min(steps, key=steps.get) == "J4" and steps["J4"] == record["transmission_angle_min_deg"]
     assert record["transmission_ok"] is False
-    assert evaluate(jansen, assembly=mode, settings=Settings(method="dense", transmission_limit=math.radians(8))
-                    ).transmission_ok[0]  # fmt: skip
+    assert evaluate(
+        jansen, assembly=mode, settings=Settings(method="dense", transmission_limit=math.radians(8))
+    ).transmission_ok[0]
 
 
 def test_the_four_bar_minimum_is_the_closed_form():
@@ -78,8 +80,16 @@ def test_a_design_that_does_not_assemble_has_nan_and_is_not_ok(jansen):
     assert not ev.transmission_ok[0]
 
 
-@pytest.mark.parametrize(("name", "value"), [("pin_length", 0.0), ("pin_length", -1e-3), ("pin_length", math.nan),
-                                             ("transmission_limit", 0.0), ("transmission_limit", 2.0)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("pin_length", 0.0),
+        ("pin_length", -1e-3),
+        ("pin_length", math.nan),
+        ("transmission_limit", 0.0),
+        ("transmission_limit", 2.0),
+    ],
+)
 def test_bad_settings_are_refused_naming_the_parameter(name, value):
     with pytest.raises(InvalidInputError, match=f"'{name}'") as info:
         Settings(**{name: value})
@@ -104,8 +114,13 @@ def test_evaluate_json_is_strict_and_shows_them(capsys):
 
 # ------------------------------------------------------------------------------------------- the fast path
 def test_the_fast_path_carries_the_fields(jansen):
-    ev = evaluate(jansen, np.repeat(jansen.default_lengths()[None], 3, axis=0), assembly="paper",
-                  settings=Settings(angles=60, method="fast"), traces=False)  # fmt: skip
+    ev = evaluate(
+        jansen,
+        np.repeat(jansen.default_lengths()[None], 3, axis=0),
+        assembly="paper",
+        settings=Settings(angles=60, method="fast"),
+        traces=False,
+    )
     assert ev.transmission_angle_min.shape == (3,) and ev.transmission_angle_min_steps.shape == (3, 5)
     assert ev.pv_peak.shape == ev.pv_mean.shape == (3, len(jansen.pins))
 
@@ -114,8 +129,14 @@ def test_the_fast_path_agrees_with_the_dense_one(jansen):
     lengths = jansen.default_lengths()[None]
     fast = evaluate(jansen, lengths, assembly="paper", settings=Settings(angles=60, method="fast"))
     dense = evaluate(jansen, lengths, assembly="paper", settings=Settings(angles=60, method="dense"))
-    for name in ("transmission_angle_min", "transmission_angle_min_steps", "pv_peak", "pv_mean",
-                 "transmission_angle", "pressure_velocity"):  # fmt: skip
+    for name in (
+        "transmission_angle_min",
+        "transmission_angle_min_steps",
+        "pv_peak",
+        "pv_mean",
+        "transmission_angle",
+        "pressure_velocity",
+    ):
         np.testing.assert_allclose(getattr(fast, name), getattr(dense, name), rtol=1e-9, atol=0, err_msg=name)
 
 
@@ -149,12 +170,23 @@ def test_without_a_limit_or_with_one_that_never_binds_the_front_is_the_default_r
 
 
 def test_the_constraint_is_nan_safe(jansen):
-    baseline = {"flatness": 1.0, "ripple": 1.0, "step": 1.0, "clearance": 1.0, "duty": 1.0, "wear_total": 1.0,
-                "wear_peak": 1.0, "transmission_angle_min": 0.5}  # fmt: skip
+    baseline = {
+        "flatness": 1.0,
+        "ripple": 1.0,
+        "step": 1.0,
+        "clearance": 1.0,
+        "duty": 1.0,
+        "wear_total": 1.0,
+        "wear_peak": 1.0,
+        "transmission_angle_min": 0.5,
+    }
     c = opt.Criteria(baseline, 0.5, (0.85, 0.85, 0.85), "mean", min_transmission=0.4)
     metrics = {k: np.array([v, v, np.nan]) for k, v in baseline.items()}
-    metrics |= {"assembles": np.array([True, True, False]), "margin": np.array([0.1, 0.1, -0.1]),
-                "transmission_angle_min": np.array([0.5, np.nan, np.nan])}  # fmt: skip
+    metrics |= {
+        "assembles": np.array([True, True, False]),
+        "margin": np.array([0.1, 0.1, -0.1]),
+        "transmission_angle_min": np.array([0.5, np.nan, np.nan]),
+    }
     _, g = c.judge(metrics)
     assert np.all(np.isfinite(g)) and g.shape == (3, 5)
     assert g[0, 4] == pytest.approx(-0.1) and g[1, 4] == g[2, 4] == 0.4

@@ -37,9 +37,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_design_options(p)
     add_settings_options(p)
     p.add_argument(
-        "--method", choices=METHODS, default="dense",
+        "--method",
+        choices=METHODS,
+        default="dense",
         help="dense: the reference solve, with cond(Phi_q^T) (default); fast: the compiled path",
-    )  # fmt: skip
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
     p.set_defaults(func=cmd_evaluate)
 

@@ -125,8 +125,12 @@ def check_foot_load(foot_load, n_design: int, n_theta: int):
     except (TypeError, ValueError):
         validate.fail("foot_load", "an array of numbers [N]", foot_load, kind="argument")
     if array.shape != (n_design, n_theta):
-        validate.fail("foot_load", f"an array of shape ({n_design}, {n_theta}) [N] (designs x crank angles)",
-                      f"shape {array.shape}", kind="argument")  # fmt: skip
+        validate.fail(
+            "foot_load",
+            f"an array of shape ({n_design}, {n_theta}) [N] (designs x crank angles)",
+            f"shape {array.shape}",
+            kind="argument",
+        )
     if not (np.isfinite(array).all() and (array >= 0.0).all()):
         bad = array[~(np.isfinite(array) & (array >= 0.0))].flat[0]
         validate.fail("foot_load", "finite and >= 0 at every design and angle [N]", float(bad), kind="argument")
@@ -244,9 +248,7 @@ def solve_dense(mechanism, kin, motion, props, q_applied, *, cond_threshold=COND
 def _inertial(motion: BodyMotion, props: MassProperties) -> np.ndarray:
     """M q̈ per body, shape (n_design, n_theta, n_body, 3)."""
     m = props.mass[:, None, :, None]
-    return np.concatenate(
-        [m * motion.cm_acc, (props.inertia[:, None, :] * motion.phi_acc)[..., None]], axis=-1
-    )
+    return np.concatenate([m * motion.cm_acc, (props.inertia[:, None, :] * motion.phi_acc)[..., None]], axis=-1)
 
 
 def _velocities(motion: BodyMotion) -> np.ndarray:
@@ -290,8 +292,7 @@ def power_balance_residual(motion, props, q_applied, torque, foot_vel, stance, l
     return np.max(np.abs(drive - (rate - load_power)), axis=1) / np.max(np.abs(drive), axis=1)
 
 
-def newton_euler_residual(mechanism, kin, motion, props, reactions, foot_pos, stance, load, gravity,
-                          foot_load=None):
+def newton_euler_residual(mechanism, kin, motion, props, reactions, foot_pos, stance, load, gravity, foot_load=None):
     """Largest imbalance of force or moment on any body, relative to the peak pin force, shape (n_design,).
 
     Rebuilds each body's free-body diagram from the pin forces (equal and opposite on the two bodies a pin
@@ -323,9 +324,7 @@ def newton_euler_residual(mechanism, kin, motion, props, reactions, foot_pos, st
     moment -= props.inertia[:, None, :] * motion.phi_acc
     reach = _reach(mechanism, kin, motion)
     scale = np.max(np.linalg.norm(reactions.pin_force, axis=-1), axis=(1, 2))
-    worst = np.maximum(
-        np.max(np.linalg.norm(force, axis=-1), axis=(1, 2)), np.max(np.abs(moment), axis=(1, 2)) / reach
-    )
+    worst = np.maximum(np.max(np.linalg.norm(force, axis=-1), axis=(1, 2)), np.max(np.abs(moment), axis=(1, 2)) / reach)
     return worst / scale
 
 

@@ -88,8 +88,9 @@ class Settings:
         validate.non_negative("gravity", self.gravity, unit="m/s^2")
         validate.option("method", self.method, METHODS)
         validate.positive("pin_length", self.pin_length, unit="m")
-        validate.real("transmission_limit", self.transmission_limit, low=0.0, high=math.pi / 2, open_low=True,
-                      unit="rad")  # fmt: skip
+        validate.real(
+            "transmission_limit", self.transmission_limit, low=0.0, high=math.pi / 2, open_low=True, unit="rad"
+        )
 
     def record(self) -> dict:
         """The settings as JSON-ready data, with the unit in each key (rev/s for the speed)."""
@@ -270,8 +271,14 @@ class Evaluation(Mapping):
         A design that assembles at every grid angle but not between two of them (see
         :func:`linkwear.kinematics.refine_margin`) gets the report of that step, with ``between_grid`` True.
         """
-        return _failure(self.mechanism, self.lengths[design], self.assembly, self.theta, self.settings.omega,
-                        None if self.step_margin is None else self.step_margin[design : design + 1])  # fmt: skip
+        return _failure(
+            self.mechanism,
+            self.lengths[design],
+            self.assembly,
+            self.theta,
+            self.settings.omega,
+            None if self.step_margin is None else self.step_margin[design : design + 1],
+        )
 
     @property
     def singular(self) -> np.ndarray:
@@ -352,8 +359,14 @@ class Evaluation(Mapping):
         if missing:
             raise quantities.MissingQuantityError(f"The stored arrays lack the quantities {', '.join(missing)}.")
         values = {n: np.asarray(arrays[n]) for n in names}
-        return cls(mechanism=mechanism, assembly=assembly, settings=settings, lengths=np.asarray(lengths, dtype=float),
-                   theta=kinematics.crank_angles(settings.angles), **values)  # fmt: skip
+        return cls(
+            mechanism=mechanism,
+            assembly=assembly,
+            settings=settings,
+            lengths=np.asarray(lengths, dtype=float),
+            theta=kinematics.crank_angles(settings.angles),
+            **values,
+        )
 
     def take(self, designs) -> Evaluation:
         """The Evaluation of some of the designs: ``designs`` is an index, a slice or a mask of the design axis."""
@@ -385,8 +398,9 @@ class Evaluation(Mapping):
                 continue
             parts = [getattr(c, name) for c in chunks]
             values[name] = None if any(p is None for p in parts) else np.concatenate(parts)
-        return cls(mechanism=first.mechanism, assembly=first.assembly, settings=first.settings, theta=first.theta,
-                   **values)  # fmt: skip
+        return cls(
+            mechanism=first.mechanism, assembly=first.assembly, settings=first.settings, theta=first.theta, **values
+        )
 
 
 _FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Evaluation))
@@ -397,10 +411,22 @@ PER_DESIGN_FIELDS = tuple(n for n in _FIELD_NAMES if n in _PER_DESIGN)
 totals)."""
 
 _FINITE_FIELDS = (
-    "duty", "step", "clearance", "flatness", "ripple", "rotation", "mean_force", "peak_force", "wear_mean",
-    "wear_exact", "crank_torque_peak", "crank_torque_integral", "energy_check", "power_residual",
+    "duty",
+    "step",
+    "clearance",
+    "flatness",
+    "ripple",
+    "rotation",
+    "mean_force",
+    "peak_force",
+    "wear_mean",
+    "wear_exact",
+    "crank_torque_peak",
+    "crank_torque_integral",
+    "energy_check",
+    "power_residual",
     "newton_euler_residual",
-)  # fmt: skip
+)
 
 
 def _failure(mech, lengths_row, mode, theta, omega, step_margin=None) -> dict | None:
@@ -415,8 +441,19 @@ def _failure(mech, lengths_row, mode, theta, omega, step_margin=None) -> dict | 
     return report
 
 
-TRACES = ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque", "energy_torque", "cond", "ill",
-          "transmission_angle", "pressure_velocity")  # fmt: skip
+TRACES = (
+    "step_margin",
+    "pos",
+    "vel",
+    "stance",
+    "pin_force",
+    "crank_torque",
+    "energy_torque",
+    "cond",
+    "ill",
+    "transmission_angle",
+    "pressure_velocity",
+)
 
 
 def evaluate(
@@ -427,7 +464,8 @@ def evaluate(
     assembly: str | None = None,
     settings: Settings | None = None,
     strict: bool = False,
-    traces: bool = True, foot_load=None,
+    traces: bool = True,
+    foot_load=None,
 ) -> Evaluation:
     """Evaluate a batch of designs of one mechanism: gait, pin forces, crank torque and wear.
 
@@ -460,17 +498,13 @@ def evaluate(
         memory exceeds 80 % of this machine's (:mod:`linkwear.limits`): split it, or pass ``traces=False``.
     """
     mech = load_mechanism(mechanism)
-    if settings is not None and not isinstance(settings, Settings):
-        raise InvalidInputError(
-            f"The 'settings' argument of evaluate must be a Settings; got {type(settings).__name__}."
-        )
-    settings = settings or Settings()
+    settings = _check_settings(settings)
     mode = mech.assembly(assembly).name
     lengths = resolve_lengths(mech, lengths, lengths_mm, stacklevel=3)
     theta = kinematics.crank_angles(settings.angles)
     method = method_as_run(mech, settings.method, lengths.shape[0], settings.angles)
-    check_memory(mech, mode, lengths.shape[0], settings.angles, method, traces,
-                 "evaluate fewer designs or angles at once" + (", or pass traces=False" if traces else ""))  # fmt: skip
+    hint = "evaluate fewer designs or angles at once" + (", or pass traces=False" if traces else "")
+    check_memory(mech, mode, lengths.shape[0], settings.angles, method, traces, hint)
     foot_load = dynamics.check_foot_load(foot_load, lengths.shape[0], settings.angles)
     results = (_fast if method == "fast" else _dense)(mech, lengths, mode, settings, traces, foot_load)
     if strict and not results["assembles"].all():
@@ -479,6 +513,15 @@ def evaluate(
         raise AssemblyError(_failure_message(mech, mode, report), failure=report)
     settings = settings if settings.method == method else dataclasses.replace(settings, method=method)  # as run
     return Evaluation(mechanism=mech, assembly=mode, settings=settings, lengths=lengths, theta=theta, **results)
+
+
+def _check_settings(settings) -> Settings:
+    """``settings``, or the defaults for None; anything but a Settings is refused."""
+    if settings is not None and not isinstance(settings, Settings):
+        raise InvalidInputError(
+            f"The 'settings' argument of evaluate must be a Settings; got {type(settings).__name__}."
+        )
+    return settings or Settings()
 
 
 _NOTICE_SHOWN = False
@@ -544,8 +587,9 @@ def resolve_lengths(mech: Mechanism, lengths=None, lengths_mm=None, *, stackleve
             warnings.warn(
                 f"evaluate got link lengths of up to {np.max(arr):g} m for {mech.name!r}; 'lengths' are metres, "
                 "so these look like millimetres: pass lengths_mm=... or linkwear.units.mm(...).",
-                UnitWarning, stacklevel=stacklevel,
-            )  # fmt: skip
+                UnitWarning,
+                stacklevel=stacklevel,
+            )
         return arr
     if isinstance(lengths_mm, dict):
         return mech.lengths(lengths_mm)[None, :]
@@ -554,8 +598,9 @@ def resolve_lengths(mech: Mechanism, lengths=None, lengths_mm=None, *, stackleve
         warnings.warn(
             f"evaluate got link lengths of at most {np.max(arr):g} mm for {mech.name!r}; 'lengths_mm' are "
             "millimetres, so these look like metres: pass lengths=... instead.",
-            UnitWarning, stacklevel=stacklevel,
-        )  # fmt: skip
+            UnitWarning,
+            stacklevel=stacklevel,
+        )
     return mm_to_m(arr)
 
 
@@ -620,8 +665,9 @@ def _dense(mech, lengths, mode, settings, traces, foot_load=None) -> dict:
     theta = kinematics.crank_angles(settings.angles)
     kin = kinematics.solve(mech, lengths, mode, theta, settings.omega)
     ok = kin.assembles & np.all(np.isfinite(kin.pos) & np.isfinite(kin.vel) & np.isfinite(kin.acc), axis=(1, 2, 3))
-    between, refined, _, _ = kinematics.between_grid_failure(mech, lengths, mode, theta, settings.omega,
-                                                             kin.step_margin)  # fmt: skip
+    between, refined, _, _ = kinematics.between_grid_failure(
+        mech, lengths, mode, theta, settings.omega, kin.step_margin
+    )
     ok &= ~between
     sub = kinematics.Kinematics(kin.theta, kin.omega, kin.pos[ok], kin.vel[ok], kin.acc[ok], kin.step_margin[ok])
     sub_load = None if foot_load is None else foot_load[ok]
@@ -652,16 +698,51 @@ def _unassembled(mech, name: str, n_design: int, n_theta: int) -> np.ndarray:
 
 
 _DENSE_FIELDS = (
-    "stance", "duty", "step", "clearance", "flatness", "ripple", "pin_force", "crank_torque", "energy_torque",
-    "cond", "ill", "rotation", "net_turns", "mean_force", "peak_force", "wear_mean", "wear_exact",
-    "power_residual", "newton_euler_residual", "crank_torque_peak", "crank_torque_integral", "energy_check",
-    "cond_max", "n_ill", "transmission_angle_min", "transmission_angle_min_steps", "pv_peak", "pv_mean",
-    "transmission_angle", "pressure_velocity",
-)  # fmt: skip
+    "stance",
+    "duty",
+    "step",
+    "clearance",
+    "flatness",
+    "ripple",
+    "pin_force",
+    "crank_torque",
+    "energy_torque",
+    "cond",
+    "ill",
+    "rotation",
+    "net_turns",
+    "mean_force",
+    "peak_force",
+    "wear_mean",
+    "wear_exact",
+    "power_residual",
+    "newton_euler_residual",
+    "crank_torque_peak",
+    "crank_torque_integral",
+    "energy_check",
+    "cond_max",
+    "n_ill",
+    "transmission_angle_min",
+    "transmission_angle_min_steps",
+    "pv_peak",
+    "pv_mean",
+    "transmission_angle",
+    "pressure_velocity",
+)
 
 
-FAST_TRACES = ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque", "energy_torque", "ill",
-               "transmission_angle", "pressure_velocity")  # fmt: skip
+FAST_TRACES = (
+    "step_margin",
+    "pos",
+    "vel",
+    "stance",
+    "pin_force",
+    "crank_torque",
+    "energy_torque",
+    "ill",
+    "transmission_angle",
+    "pressure_velocity",
+)
 """The traces the fast path gives (cond is the dense path's alone)."""
 
 
@@ -671,8 +752,15 @@ def _fast(mech, lengths, mode, settings, traces, foot_load=None) -> dict:
     from . import fast  # imported here: loading numba costs about a second
 
     if traces and not fast.traces_available(mech, mode):
-        check_memory(mech, mode, lengths.shape[0], settings.angles, "dense", traces,
-                     "evaluate fewer designs or angles at once, or pass traces=False")  # fmt: skip
+        check_memory(
+            mech,
+            mode,
+            lengths.shape[0],
+            settings.angles,
+            "dense",
+            traces,
+            "evaluate fewer designs or angles at once, or pass traces=False",
+        )
         return _dense(mech, lengths, mode, settings, traces, foot_load)  # the same traces, from the reference
     summary, trace = fast.run(mech, lengths, mode, settings, traces=traces, foot_load=foot_load)
     ok = summary["ok"]
@@ -684,8 +772,15 @@ def _fast(mech, lengths, mode, settings, traces, foot_load=None) -> dict:
         out["cond"] = np.full(trace["crank_torque"].shape, np.nan)
     redo = np.flatnonzero(summary["dense"])  # an ill angle, or a pivot test that is not conclusive
     if redo.size:
-        check_memory(mech, mode, redo.size, settings.angles, "dense", traces,
-                     "evaluate fewer designs at once" + (", or pass traces=False" if traces else ""))  # fmt: skip
+        check_memory(
+            mech,
+            mode,
+            redo.size,
+            settings.angles,
+            "dense",
+            traces,
+            "evaluate fewer designs at once" + (", or pass traces=False" if traces else ""),
+        )
         dense = _dense(mech, lengths[redo], mode, settings, traces, None if foot_load is None else foot_load[redo])
         for name, value in dense.items():
             out[name][redo] = value
@@ -730,7 +825,15 @@ def _physics_assembled(mech, kin, settings, lengths, foot_load=None) -> dict:
         "wear_mean": wear.wear_mean_force(mean_force, rotation, s.wear_coefficient, s.pin_radius),
         "wear_exact": wear.wear_exact(force_mag, steps, s.wear_coefficient, s.pin_radius),
         "power_residual": dynamics.power_balance_residual(
-            motion, props, q_applied, reactions.crank_torque, foot_vel, in_stance, s.load, s.gravity, s.omega,
+            motion,
+            props,
+            q_applied,
+            reactions.crank_torque,
+            foot_vel,
+            in_stance,
+            s.load,
+            s.gravity,
+            s.omega,
             foot_load,
         ),
         "newton_euler_residual": dynamics.newton_euler_residual(
@@ -769,8 +872,9 @@ def _transmission(mech, lengths, pos) -> dict:
 
 def _pressure_velocity(mech, motion, force_mag, good, settings) -> dict:
     """The p·v of every pin (trace), its peak and its cycle mean over the angles ``good`` [Pa m/s]."""
-    pv = wear.pressure_velocity(force_mag, _relative_angles(mech, motion, motion.phi_vel), settings.pin_radius,
-                                settings.pin_length)  # fmt: skip
+    pv = wear.pressure_velocity(
+        force_mag, _relative_angles(mech, motion, motion.phi_vel), settings.pin_radius, settings.pin_length
+    )
     return {"pressure_velocity": pv, "pv_peak": pv.max(axis=1), "pv_mean": _cycle_mean(pv, good)}
 
 

@@ -55,9 +55,20 @@ POLL = 1.0
 """Seconds between checks of the cluster while a batch runs."""
 
 SUMMARY_FIELDS = (
-    "assembles", "margin", "duty", "step", "clearance", "flatness", "ripple", "wear_mean", "wear_exact",
-    "peak_force", "mean_force", "crank_torque_peak", "n_ill",
-)  # fmt: skip
+    "assembles",
+    "margin",
+    "duty",
+    "step",
+    "clearance",
+    "flatness",
+    "ripple",
+    "wear_mean",
+    "wear_exact",
+    "peak_force",
+    "mean_force",
+    "crank_torque_peak",
+    "n_ill",
+)
 """The per-design quantities every study may rely on (an :func:`evaluate_batch` result holds them and more)."""
 
 
@@ -219,8 +230,9 @@ class Executor:
     def _dask_map(self, function, chunks, args, progress) -> list:
         keys = task_keys(function, chunks, args)
         n = len(chunks)
-        futures = self._client.map(_on_worker, [function] * n, chunks, *[[a] * n for a in args], key=keys,
-                                   retries=RETRIES)  # fmt: skip
+        futures = self._client.map(
+            _on_worker, [function] * n, chunks, *[[a] * n for a in args], key=keys, retries=RETRIES
+        )
         try:
             self._wait(futures, progress)
             return self._client.gather(futures)  # all at once, fetched in parallel, in input order
@@ -346,8 +358,9 @@ def _valid_host(name: str) -> bool:
     except ValueError:
         pass
     labels = name[:-1].split(".") if name.endswith(".") else name.split(".")
-    ok = all(0 < len(lb) <= 63 and lb.isascii() and lb.replace("-", "").isalnum() and lb[0] != "-" != lb[-1]
-             for lb in labels)  # fmt: skip
+    ok = all(
+        0 < len(lb) <= 63 and lb.isascii() and lb.replace("-", "").isalnum() and lb[0] != "-" != lb[-1] for lb in labels
+    )
     return ok and len(name) <= 253
 
 
@@ -430,9 +443,12 @@ def _probe_dask(address: str, timeout: float):
     thread.join(timeout + 1.0)
     error, reply = outcome.get("error"), outcome.get("reply")
     if thread.is_alive() or isinstance(error, (TimeoutError, asyncio.TimeoutError)):
-        raise InvalidInputError(_unreachable(
-            address, f"it accepts connections but gave no Dask answer within {timeout:g} s (is it a Dask scheduler?)"
-        )) from None  # fmt: skip
+        raise InvalidInputError(
+            _unreachable(
+                address,
+                f"it accepts connections but gave no Dask answer within {timeout:g} s (is it a Dask scheduler?)",
+            )
+        ) from None
     if error is not None:
         raise InvalidInputError(
             _unreachable(address, f"it does not answer as a Dask scheduler ({_why(error)})")
@@ -520,8 +536,11 @@ def task_keys(function, chunks: list, args: tuple) -> list:
     keys = []
     for chunk in chunks:
         h = common.copy()
-        h.update(chunk.tobytes() + repr((chunk.dtype, chunk.shape)).encode() if isinstance(chunk, np.ndarray)
-                 else pickle.dumps(chunk, protocol=4))  # fmt: skip
+        h.update(
+            chunk.tobytes() + repr((chunk.dtype, chunk.shape)).encode()
+            if isinstance(chunk, np.ndarray)
+            else pickle.dumps(chunk, protocol=4)
+        )
         keys.append(f"linkwear-{function.__name__.lstrip('_')}-{h.hexdigest()[:32]}")
     return keys
 

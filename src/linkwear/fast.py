@@ -185,8 +185,18 @@ def _topological(graph, label, n_comp) -> list:
 def _block_tables(nz, block_rows, match) -> dict:
     ptr, brows, bcols = [0], [], []
     in_ptr, ins, off_ptr, offs = [0], [], [0], []
-    elim = {"pv_ptr": [0], "pv": [], "tg_ptr": [0], "tg": [], "cl_ptr": [0], "cl": [], "rem_ptr": [0], "rem": [],
-            "zero_ptr": [0], "zero": []}  # fmt: skip
+    elim = {
+        "pv_ptr": [0],
+        "pv": [],
+        "tg_ptr": [0],
+        "tg": [],
+        "cl_ptr": [0],
+        "cl": [],
+        "rem_ptr": [0],
+        "rem": [],
+        "zero_ptr": [0],
+        "zero": [],
+    }
     for rows in block_rows:
         cols = match[rows]
         local_row = {int(r): i for i, r in enumerate(rows)}
@@ -287,8 +297,12 @@ def design_parameters(mech: Mechanism, lengths: np.ndarray):
     named = {name: lengths[:, n] for n, name in enumerate(mech.length_names)}
     n = lengths.shape[0]
     ground = np.stack(
-        [np.stack([np.broadcast_to(x(named), (n,)), np.broadcast_to(y(named), (n,))], axis=-1)
-         for x, y in mech.ground.values()], axis=1)  # fmt: skip
+        [
+            np.stack([np.broadcast_to(x(named), (n,)), np.broadcast_to(y(named), (n,))], axis=-1)
+            for x, y in mech.ground.values()
+        ],
+        axis=1,
+    )
     radius = np.broadcast_to(mech.crank.length(named), (n,)).astype(float)
     steps = np.stack(
         [np.stack([np.broadcast_to(e(named), (n,)) for e in s.exprs], axis=-1) for s in mech.steps], axis=1
@@ -327,31 +341,53 @@ def run(mech, lengths, assembly, settings, *, traces: bool, foot_load=None):
     shape_t = (n_design, n_theta) if traces else (0, n_theta)
     tr = _trace_arrays(shape_t, n_point, n_step, n_pin)
     s = settings
-    consts = np.array([s.omega, s.load, s.gravity, s.line_density, s.wear_coefficient, s.pin_radius,
-                       mech.stance_fraction, s.cond_threshold / COND_BAND, getattr(s, "pin_length", 8e-3)])  # fmt: skip
     acc_out = np.full((n_design, fast_codegen.accumulator_rows(plan.ints)), np.nan)
     t_acc = np.full(shape_t + (sum(n for _, n, _ in trace_layout.values()),), np.nan)
-    fl_on, fl_off, fl_d = _foot_load_args(foot_load, n_design, n_theta, s.load)
-    given = dict(theta=theta, consts=consts, ground=_lanes_last(ground), radius=radius, steps=_lanes_last(steps),
-                 n_body=len(mech.bodies), ok=ok, scal=scal, per_pin=per_pin, acc_out=acc_out, fl_on=fl_on,
-                 fl_off=fl_off, fl_d=fl_d)  # fmt: skip
-    args = tuple(given[n] if n in given else plan.table(n) for n in KERNEL_ARGS)
+    outputs = dict(ok=ok, scal=scal, per_pin=per_pin, acc_out=acc_out)
+    args = _kernel_args(plan, mech, (ground, radius, steps), theta, s, outputs, foot_load)
     function = trace_kernel(plan) if traces else batch_kernel(plan)
     if function is None:
-        raise ValueError(f"mechanism={mech.name!r}: no generated kernel for it (see trace_kernel); evaluate it on "
-                         "the dense path")  # fmt: skip
+        raise ValueError(
+            f"mechanism={mech.name!r}: no generated kernel for it (see trace_kernel); evaluate it on the dense path"
+        )
     if traces:
         args += tuple(t_acc if n == "t_acc" else tr[name] for n, name in fast_codegen.TRACE_NAMES.items())
     _run_threads(function, args, n_design, _what(plan, traces=traces))
     summary = {name: scal[:, n] for n, name in enumerate(SUMMARY_SCALARS)}
-    summary.update({name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)})
-    summary["ok"] = ok
+    summary |= {name: per_pin[:, n] for n, name in enumerate(SUMMARY_PER_PIN)} | {"ok": ok}
     _accumulated(acc_layout, acc_out, summary, mech)
     if traces:
         _accumulated(trace_layout, t_acc, tr, None)
     _assembly_edges(mech, lengths, assembly, settings, summary, tr if traces else None)
     summary["dense"] = ok & ((summary["n_ill"] > 0) | near_lockup(lengths, summary["margin"], s.cond_threshold))
     return summary, (tr if traces else None)
+
+
+def _kernel_args(plan, mech, parameters, theta, settings, outputs: dict, foot_load) -> tuple:
+    """The kernel's arguments in the order of :data:`KERNEL_ARGS`: the plan's tables, the designs' parameters
+    (ground, radius, steps of :func:`design_parameters`), the constants, the foot load and the output arrays."""
+    ground, radius, steps = parameters
+    fl_on, fl_off, fl_d = _foot_load_args(foot_load, radius.shape[0], theta.size, settings.load)
+    given = dict(
+        theta=theta,
+        consts=_constants(mech, settings),
+        ground=_lanes_last(ground),
+        radius=radius,
+        steps=_lanes_last(steps),
+        n_body=len(mech.bodies),
+        fl_on=fl_on,
+        fl_off=fl_off,
+        fl_d=fl_d,
+        **outputs,
+    )
+    return tuple(given[n] if n in given else plan.table(n) for n in KERNEL_ARGS)
+
+
+def _constants(mech, settings):
+    """The kernel's ``consts``: the settings and the mechanism's stance fraction, in the kernel's order (SI)."""
+    s = settings
+    values = (s.omega, s.load, s.gravity, s.line_density, s.wear_coefficient, s.pin_radius, mech.stance_fraction)
+    return np.array(values + (s.cond_threshold / COND_BAND, s.pin_length))
 
 
 def _trace_arrays(shape_t, n_point: int, n_step: int, n_pin: int) -> dict:
@@ -386,7 +422,7 @@ def _accumulated(layout: dict, kept, out: dict, mech=None):
     from . import fast_codegen
 
     for name, (first, count, finish) in layout.items():
-        value = kept[..., first:first + count]
+        value = kept[..., first : first + count]
         out[name] = value if finish is None else finish(value)
     for entry in fast_codegen.ACCUMULATORS if mech is not None else ():
         if entry.total is not None:
@@ -442,8 +478,19 @@ def _grid_margins(mech, lengths, assembly, theta):
     ground, radius, steps = design_parameters(mech, lengths)
     i, f = plan.ints, plan.floats
     out = np.empty((lengths.shape[0], theta.size, len(mech.steps)))
-    args = (theta, _lanes_last(ground), radius, _lanes_last(steps), i["ground"], i["crank"], f["crank"],
-            i["step_kind"], i["step_p"], f["step_sign"], out)  # fmt: skip
+    args = (
+        theta,
+        _lanes_last(ground),
+        radius,
+        _lanes_last(steps),
+        i["ground"],
+        i["crank"],
+        f["crank"],
+        i["step_kind"],
+        i["step_p"],
+        f["step_sign"],
+        out,
+    )
     _run_threads(fast_batch.step_margin_kernel, args, lengths.shape[0], ("the step-margin kernel", MARGIN_SECONDS))
     return out
 
@@ -488,8 +535,10 @@ def too_large(mech: Mechanism) -> bool:
     """Whether the mechanism is too large for a generated kernel (:data:`MAX_GENERATED_BODIES`: their compile
     time grows with the mechanism), or there is no folder to write one to; then it runs on the dense path."""
     if len(mech.bodies) > MAX_GENERATED_BODIES:
-        _notice(f"{mech.name} has {len(mech.bodies)} bodies, more than the {MAX_GENERATED_BODIES} that generated "
-                "kernels are made for (their compile time grows with the mechanism); using the dense path")  # fmt: skip
+        _notice(
+            f"{mech.name} has {len(mech.bodies)} bodies, more than the {MAX_GENERATED_BODIES} that generated "
+            "kernels are made for (their compile time grows with the mechanism); using the dense path"
+        )
         return True
     if AVAILABLE and cache_folder() is None:  # pragma: no cover - not even a fresh temporary folder
         _notice("no private folder for generated kernels (set LINKWEAR_CACHE_DIR); using the dense path")
@@ -528,8 +577,7 @@ def _generated(plan: Plan):
     try:
         return fast_codegen.module(plan)
     except OSError as error:  # pragma: no cover - no writable cache folder at all
-        warnings.warn(f"linkwear: generated kernels unavailable ({error}); evaluate on the dense path",
-                      stacklevel=3)  # fmt: skip
+        warnings.warn(f"linkwear: generated kernels unavailable ({error}); evaluate on the dense path", stacklevel=3)
         return None
 
 
@@ -557,8 +605,20 @@ def assembly_margin(mech: Mechanism, lengths: np.ndarray, assembly: str, angles:
     ok, margin = np.zeros(n_design, dtype=np.bool_), np.full(n_design, np.nan)
     i, f = plan.ints, plan.floats
     theta = 2.0 * np.pi * np.arange(angles) / angles
-    args = (theta, _lanes_last(ground), radius, _lanes_last(steps), i["ground"], i["crank"], f["crank"],
-            i["step_kind"], i["step_p"], f["step_sign"], ok, margin)  # fmt: skip
+    args = (
+        theta,
+        _lanes_last(ground),
+        radius,
+        _lanes_last(steps),
+        i["ground"],
+        i["crank"],
+        f["crank"],
+        i["step_kind"],
+        i["step_p"],
+        f["step_sign"],
+        ok,
+        margin,
+    )
     _run_threads(fast_batch.margin_kernel, args, n_design, ("the assembly-margin kernel", MARGIN_SECONDS))
     _between_grid(mech, lengths, assembly, theta, 1.0, ok, margin)
     return ok, margin
@@ -584,8 +644,9 @@ def _between_grid(mech, lengths, assembly, theta, omega, ok, margin, traced=None
             step_margin = traced[these]
         else:
             step_margin = _grid_margins(mech, lengths[these], assembly, theta)
-        fails, refined, _, _ = kinematics.between_grid_failure(mech, lengths[these], assembly, theta, omega,
-                                                               step_margin)  # fmt: skip
+        fails, refined, _, _ = kinematics.between_grid_failure(
+            mech, lengths[these], assembly, theta, omega, step_margin
+        )
         ok[these[fails]] = False
         margin[these[fails]] = refined[fails]
 
@@ -636,5 +697,3 @@ def _thread_pool() -> ThreadPoolExecutor:
     if _POOL["pid"] != os.getpid():
         _POOL["pool"], _POOL["pid"] = ThreadPoolExecutor(THREADS, thread_name_prefix="linkwear-fast"), os.getpid()
     return _POOL["pool"]
-
-

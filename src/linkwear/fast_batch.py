@@ -173,8 +173,30 @@ def _init(S, nk, n_pin):
 
 
 @_jit
-def _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, bars, n_pin,
-           n_body, ok, scal, S, P, V, A):
+def _setup(
+    c0,
+    nk,
+    theta,
+    consts,
+    ground,
+    radius,
+    steps,
+    g_idx,
+    crank,
+    crank_f,
+    kind,
+    sp,
+    sign,
+    bars,
+    n_pin,
+    n_body,
+    ok,
+    scal,
+    S,
+    P,
+    V,
+    A,
+):
     """Between pass 1 and pass 2: margin and mask, stance limit, mass model at angle 0, ill-angle threshold.
 
     Returns whether any design of the chunk assembles (pass 2 is skipped when none does)."""
@@ -189,10 +211,11 @@ def _setup(c0, nk, theta, consts, ground, radius, steps, g_idx, crank, crank_f, 
     for k in range(nk):
         S[LIMIT, k] = S[LO, k] + frac * (S[HI, k] - S[LO, k])
     r_mass, r_inertia, r_bar, _ = scratch_rows(n_pin, n_body, bars.shape[0])
-    mass, inertia, wbar = S[r_mass:r_inertia], S[r_inertia:r_bar], S[r_bar:r_bar + bars.shape[0]]
+    mass, inertia, wbar = S[r_mass:r_inertia], S[r_inertia:r_bar], S[r_bar : r_bar + bars.shape[0]]
     cm0 = np.empty((n_body, 2, nk))
-    _positions(0, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P,
-               np.full((1, nk), np.inf))
+    _positions(
+        0, nk, c0, theta, ground, radius, steps, g_idx, crank, crank_f, kind, sp, sign, P, np.full((1, nk), np.inf)
+    )
     _mass_model(nk, c0, bars, n_body, consts[3], P, mass, inertia, wbar, cm0)
     reach = S[REACH]
     reach[:nk] = 0.0
@@ -265,5 +288,3 @@ def step_margin_kernel(theta, ground, radius, steps, g_idx, crank, crank_f, kind
             for n in range(n_step):
                 for k in range(nk):
                     out[c0 + k, t, n] = worst[n, k] if kind[n] == 0 else 1.0
-
-

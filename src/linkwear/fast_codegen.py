@@ -50,6 +50,7 @@ from .fast_core import FSUM, LANES, scratch_rows
 
 _TAN_PI_8 = math.tan(math.pi / 8)
 
+
 class _Code:
     """Python statements in a lane loop; a value is a float constant or the name of a local variable."""
 
@@ -289,7 +290,7 @@ def _solve(code, ints, vals, rhs):
         z = [None] * n
         rest = [tuple(int(v) for v in e) for e in i["rem"][i["rem_ptr"][blk] : i["rem_ptr"][blk + 1]]]
         if len(rest) == 1:
-            (i0, j0), = rest
+            ((i0, j0),) = rest
             pivot = M.get((i0, j0), 0.0)
             good = code.let(f"{good} & (abs({_s(pivot)}) > tiny)")
             z[j0] = code.div(x[i0], pivot)
@@ -390,7 +391,45 @@ def _pass2(code, ints, rows, traces: bool):
                 code.put(f"t_pos[c0 + k, t, {i}, {j}] = {_s(P[i][j])}")
                 code.put(f"t_vel[c0 + k, t, {i}, {j}] = {_s(V[i][j])}")
     fp, fb = (int(v) for v in ints["foot"])
-    xf, yf, vfx = P[fp][0], P[fp][1], V[fp][0]
+    st, w = _stance_and_load(code, P[fp], V[fp])
+    cm, phi = _bodies(code, ints, rows, P, V, A)
+    mass, inertia, rhs, arm_x = _statics_rhs(code, rows, cm, phi, w, fb, P[fp][0])
+    vals = _jacobian_values(code, ints, P, cm)
+    code.put(f"tiny = Wf[{fast_core.TINY * LANES} + k]")
+    lam = _solve(code, ints, vals, rhs)
+    # forces, torque, energy and the Newton-Euler residual
+    res = [0.0] * (3 * len(phi))
+    for e, (r, c, *_rest) in enumerate(ints["nz"]):
+        res[r] = code.add(res[r], code.mul(vals[e], lam[c]))
+    n_body, n_pin = len(phi), len(ints["pins"])
+    for p in range(n_pin):
+        f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
+        code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
+    kin, app, energy = _energy_and_residuals(code, cm, phi, mass, inertia, res, rhs)
+    tau, e_tau = _torque_sums(code, lam[2 * n_pin], app, kin, w, cm[fb], arm_x, phi[fb])
+    for b in range(n_body):  # for the pins' sums, in a lane loop of their own (:func:`_pin_sums`)
+        code.put(f"Ot[{(n_body + n_pin + b) * LANES} + k] = {_s(phi[b][1])}")
+    code.put(f"Ot[{(2 * n_body + n_pin) * LANES} + k] = sel(good, 1.0, 0.0)")
+    code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
+    code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
+    code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
+    if traces:
+        code.put("if ok[c0 + k]:")
+        lines = [
+            f"t_stance[c0 + k, t] = {st}",
+            f"t_torque[c0 + k, t] = {tau}",
+            f"t_energy[c0 + k, t] = {e_tau}",
+            "t_ill[c0 + k, t] = not good",
+        ]
+        for p in range(n_pin):
+            lines += [f"t_force[c0 + k, t, {p}, {j}] = -{_s(lam[2 * p + j])}" for j in range(2)]
+        lines += acc_lines
+        code.lines += [code.indent + "    " + line for line in lines]
+
+
+def _stance_and_load(code, foot, foot_vel):
+    """The stance flag and the foot's load at this angle, and the gait sums of the stance samples."""
+    (xf, yf), vfx = foot, foot_vel[0]
     limit = _load(code, fast_core.LIMIT)
     st = code.let(f"{yf} <= {limit}")
     # the foot load: fl_on during stance, fl_off otherwise, per design (fl_d = 1) or shared (fl_d = 0) and per
@@ -405,7 +444,11 @@ def _pass2(code, ints, rows, traces: bool):
     _acc(code, fast_core.G_YY, f"{{a}} + sel({st}, {dy} * {dy}, 0.0)")
     _acc(code, fast_core.G_V, f"{{a}} + sel({st}, abs({vfx}), 0.0)")
     _acc(code, fast_core.G_VV, f"{{a}} + sel({st}, {vfx} * {vfx}, 0.0)")
-    cm, phi = _bodies(code, ints, rows, P, V, A)
+    return st, w
+
+
+def _statics_rhs(code, rows, cm, phi, w, fb, xf):
+    """Q - M q̈ of every body (gravity, inertia, the foot load on body ``fb``), and φ into the ring slot."""
     n_body = len(phi)
     mass = [_load(code, rows["mass"] + b) for b in range(n_body)]
     inertia = [_load(code, rows["inertia"] + b) for b in range(n_body)]
@@ -418,6 +461,11 @@ def _pass2(code, ints, rows, traces: bool):
     rhs[3 * fb + 1] = code.let(f"{rhs[3 * fb + 1]} + {w}")
     arm_x = code.sub(xf, cm[fb][0][0])
     rhs[3 * fb + 2] = code.let(f"{rhs[3 * fb + 2]} + {_s(arm_x)} * {w}")
+    return mass, inertia, rhs, arm_x
+
+
+def _jacobian_values(code, ints, P, cm):
+    """The entries of Φ_qᵀ (the plan's nonzeros): ±1, or a lever arm from a body's centre of mass."""
     vals = []
     for _r, _c, kd, sg, pt, b in ints["nz"]:
         if kd == 0:
@@ -426,55 +474,46 @@ def _pass2(code, ints, rows, traces: bool):
             vals.append(code.mul(float(-sg), code.sub(P[pt][1], cm[b][0][1])))
         else:
             vals.append(code.mul(float(sg), code.sub(P[pt][0], cm[b][0][0])))
-    code.put(f"tiny = Wf[{fast_core.TINY * LANES} + k]")
-    lam = _solve(code, ints, vals, rhs)
-    # forces, torque, energy and the Newton-Euler residual
-    res = [0.0] * (3 * n_body)
-    for e, (r, c, *_rest) in enumerate(ints["nz"]):
-        res[r] = code.add(res[r], code.mul(vals[e], lam[c]))
-    n_pin = len(ints["pins"])
-    forces = []
-    for p in range(n_pin):
-        f = code.let(f"math.sqrt({_s(lam[2 * p])} * {_s(lam[2 * p])} + {_s(lam[2 * p + 1])} * {_s(lam[2 * p + 1])})")
-        code.put(f"Ot[{(n_body + p) * LANES} + k] = {f}")
-        forces.append(f)
+    return vals
+
+
+def _energy_and_residuals(code, cm, phi, mass, inertia, res, rhs):
+    """Kinetic power, applied power and energy summed over the bodies; each body's Newton-Euler residual."""
     kin, app, energy = 0.0, 0.0, 0.0
-    for b in range(n_body):
+    for b in range(len(phi)):
         (vx, vy), (ax, ay) = cm[b][1], cm[b][2]
         rate, acc = phi[b][1], phi[b][2]
         m, inr = mass[b], inertia[b]
-        kin = code.add(kin, code.let(f"{m} * ({_s(code.add(code.mul(vx, ax), code.mul(vy, ay)))}) + "
-                                     f"{inr} * {_s(rate)} * {acc}"))
+        kin = code.add(
+            kin, code.let(f"{m} * ({_s(code.add(code.mul(vx, ax), code.mul(vy, ay)))}) + {inr} * {_s(rate)} * {acc}")
+        )
         app = code.add(app, code.let(f"-{m} * grav * {_s(vy)}"))
-        energy = code.add(energy, code.let(f"0.5 * {m} * ({_s(code.add(code.mul(vx, vx), code.mul(vy, vy)))}) + "
-                                           f"0.5 * {inr} * ({_s(rate)} * {_s(rate)})"))
+        energy = code.add(
+            energy,
+            code.let(
+                f"0.5 * {m} * ({_s(code.add(code.mul(vx, vx), code.mul(vy, vy)))}) + "
+                f"0.5 * {inr} * ({_s(rate)} * {_s(rate)})"
+            ),
+        )
         energy = code.add(energy, code.let(f"grav * {m} * {_s(cm[b][0][1])}"))
         fx, fy = code.sub(res[3 * b], rhs[3 * b]), code.sub(res[3 * b + 1], rhs[3 * b + 1])
         rf = code.let(f"math.sqrt({_s(fx)} * {_s(fx)} + {_s(fy)} * {_s(fy)})")
         _acc(code, fast_core.WORST_F, f"max({{a}}, {rf})")
         _acc(code, fast_core.WORST_M, f"max({{a}}, abs({_s(code.sub(res[3 * b + 2], rhs[3 * b + 2]))}))")
+    return kin, app, energy
+
+
+def _torque_sums(code, crank_lambda, app, kin, w, cm_foot, arm_x, phi_foot):
+    """The crank torque, its sums and the energy check's torque at this angle."""
     _acc(code, fast_core.N_GOOD, "{a} + sel(good, 1.0, 0.0)")
     _acc(code, fast_core.N_ILL, "{a} + sel(good, 0.0, 1.0)")
-    tau = code.let(f"-direction * {_s(lam[2 * n_pin])}")
+    tau = code.let(f"-direction * {_s(crank_lambda)}")
     _acc(code, fast_core.T_PEAK, f"max({{a}}, abs({tau}))")
     _acc(code, fast_core.T_INT, f"{{a}} + {tau}")
-    applied = code.let(f"{_s(app)} + {w} * ({_s(cm[fb][1][1])} + {_s(arm_x)} * {_s(phi[fb][1])})")
+    applied = code.let(f"{_s(app)} + {w} * ({_s(cm_foot[1][1])} + {_s(arm_x)} * {_s(phi_foot[1])})")
     e_tau = code.let(f"({_s(kin)} - {applied}) / omega")
     _acc(code, fast_core.E_DIFF, f"max({{a}}, abs({e_tau} - {tau}))")
-    for b in range(n_body):  # for the pins' sums, in a lane loop of their own (:func:`_pin_sums`)
-        code.put(f"Ot[{(n_body + n_pin + b) * LANES} + k] = {_s(phi[b][1])}")
-    code.put(f"Ot[{(2 * n_body + n_pin) * LANES} + k] = sel(good, 1.0, 0.0)")
-    code.put(f"Et[{0 * LANES} + k] = {_s(energy)}")
-    code.put(f"Et[{1 * LANES} + k] = {tau} * omega")
-    code.put(f"Et[{2 * LANES} + k] = {w} * {_s(V[fp][1])}")
-    if traces:
-        code.put("if ok[c0 + k]:")
-        lines = [f"t_stance[c0 + k, t] = {st}", f"t_torque[c0 + k, t] = {tau}", f"t_energy[c0 + k, t] = {e_tau}",
-                 "t_ill[c0 + k, t] = not good"]
-        for p in range(n_pin):
-            lines += [f"t_force[c0 + k, t, {p}, {j}] = -{_s(lam[2 * p + j])}" for j in range(2)]
-        lines += acc_lines
-        code.lines += [code.indent + "    " + line for line in lines]
+    return tau, e_tau
 
 
 def _pin_sums(code, ints, rows, traces: bool):
@@ -576,7 +615,8 @@ class Accumulator:
     (not ill-conditioned) angles divided by their number, as the mean pin force. ``finish`` (numpy, in
     :func:`linkwear.fast.run`) maps the kept values and the trace to the quantity; ``total`` is ``(name,
     function(mechanism, values))`` of the first reduction's per-item values, per design. ``trace`` names the
-    per-angle trace (n_design, n_theta, n_item), written by the trace kernel. ``reference`` is the numpy function it agrees with.
+    per-angle trace (n_design, n_theta, n_item), written by the trace kernel. ``reference`` is the numpy function
+    it agrees with.
     """
 
     scope: str  # "circle" (every circle step) or "pin"
@@ -609,12 +649,23 @@ def _folded(cos_mu):
 
 
 ACCUMULATORS = (
-    Accumulator("circle", _cos_transmission, (("transmission_angle_min_steps", "max"),), "transmission_angle",
-                "linkwear.kinematics.transmission_angle", finish=_folded,
-                total=("transmission_angle_min", kinematics.smallest_joint_angle)),
-    Accumulator("pin", _pressure_velocity, (("pv_peak", "max"), ("pv_mean", "mean_good")), "pressure_velocity",
-                "linkwear.wear.pressure_velocity"),
-)  # fmt: skip
+    Accumulator(
+        "circle",
+        _cos_transmission,
+        (("transmission_angle_min_steps", "max"),),
+        "transmission_angle",
+        "linkwear.kinematics.transmission_angle",
+        finish=_folded,
+        total=("transmission_angle_min", kinematics.smallest_joint_angle),
+    ),
+    Accumulator(
+        "pin",
+        _pressure_velocity,
+        (("pv_peak", "max"), ("pv_mean", "mean_good")),
+        "pressure_velocity",
+        "linkwear.wear.pressure_velocity",
+    ),
+)
 """The per-angle accumulators of the generated kernels: adding a gait metric or a wear form to the fast path is
 an entry here (its value at one angle, what is kept), beside its reference function."""
 
@@ -690,7 +741,7 @@ def accumulator_rows(ints) -> int:
 
 
 # ------------------------------------------------------------------------------------------------ source
-_HEADER = '''\
+_HEADER = """\
 # Generated by linkwear.fast_codegen for one mechanism structure; do not edit (regenerated when stale).
 import math
 
@@ -712,9 +763,9 @@ def _slot(t):
 @njit(cache=True, nogil=True, error_model="numpy")
 def sel(c, a, b):  # the loop bodies' select, where they are compiled as Python (fast_codegen.source's lowered)
     return a if c else b
-'''
+"""
 
-_BODY = '''
+_BODY = """
 
 {name}_body = Body({text!r}, {names!r})
 
@@ -722,7 +773,7 @@ _BODY = '''
 @intrinsic
 def {name}(typingctx, {params}):
     return {name}_body.typed({params})
-'''
+"""
 
 
 def _lowered(name: str, code: _Code, lowered: bool) -> tuple[str, str]:
@@ -733,12 +784,13 @@ def _lowered(name: str, code: _Code, lowered: bool) -> tuple[str, str]:
     (the reference the tests compare the intrinsics with, bit for bit)."""
     if not lowered:
         return "", "\n".join(code.lines)
-    text = "\n".join(line[len(code.indent):] for line in code.lines)
+    text = "\n".join(line[len(code.indent) :] for line in code.lines)
     names = tuple(fast_ir.parameters(text))
     params = ", ".join(names)
     return _BODY.format(name=name, text=text, names=names, params=params), f"{code.indent}{name}({params})"
 
-_FUNCTION = '''
+
+_FUNCTION = """
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def {name}({args}):
@@ -792,10 +844,19 @@ def {name}({args}):
         for k in range(nk):
 {outputs}
         _summaries(c0, nk, n_t, consts, ok, scal, S, O3[:, 0], O3[:, 1], O3[:, 2])
-'''
+"""
 
-TRACE_NAMES = {"t_pos": "pos", "t_vel": "vel", "t_marg": "step_margin", "t_stance": "stance", "t_force": "pin_force",
-               "t_torque": "crank_torque", "t_energy": "energy_torque", "t_ill": "ill", "t_acc": "accumulators"}
+TRACE_NAMES = {
+    "t_pos": "pos",
+    "t_vel": "vel",
+    "t_marg": "step_margin",
+    "t_stance": "stance",
+    "t_force": "pin_force",
+    "t_torque": "crank_torque",
+    "t_energy": "energy_torque",
+    "t_ill": "ill",
+    "t_acc": "accumulators",
+}
 """The trace arrays that ``kernel_traces`` takes after ``kernel``'s arguments, in order, and the names
 :func:`linkwear.fast.run` gives them (``accumulators``: the :data:`ACCUMULATORS`' traces side by side)."""
 TRACE_ARGS = ", ".join(TRACE_NAMES)
@@ -808,22 +869,20 @@ def _signature(name: str, traces: bool) -> str:
     return ("\n" + " " * (len(name) + 5)).join(lines)
 
 
-def source(ints: dict, lowered: bool = True) -> str:
-    """The kernel module's source for a plan's integer tables (every plan is covered).
-
-    The module holds ``kernel`` (summaries; the arguments built in :func:`linkwear.fast.run`) and
-    ``kernel_traces`` (the same, with the :data:`TRACE_ARGS` arrays before start and stop). The trace variant
-    runs pass 2 for every chunk, so that designs that do not assemble still get their motion, and writes the
-    per-angle values as it goes."""
+def _rows(ints: dict) -> tuple:
+    """The scratch rows of a chunk: ``({name: first row}, the shared rows' count, every row's count)``."""
     n_pin, n_body, n_bar = len(ints["pins"]), len(ints["body_first"]), len(ints["bars"])
     r_mass, r_inertia, r_bar, n_s = scratch_rows(n_pin, n_body, n_bar)
-    n_ground, n_step = len(ints["ground"]), len(ints["step_kind"])
     rows = {"mass": r_mass, "inertia": r_inertia, "wbar": r_bar, "ground": n_s}
-    rows["radius"] = rows["ground"] + 2 * n_ground
+    rows["radius"] = rows["ground"] + 2 * len(ints["ground"])
     rows["steps"] = rows["radius"] + 1
-    rows["wear"] = rows["steps"] + 2 * n_step  # per pin: rotation, net rotation, ∮ F |dφ|, peak force
+    rows["wear"] = rows["steps"] + 2 * len(ints["step_kind"])  # per pin: rotation, net rotation, ∮ F |dφ|, peak
     rows["acc"] = rows["wear"] + 4 * n_pin  # the accumulators' kept values (:data:`ACCUMULATORS`)
-    n_rows = rows["acc"] + accumulator_rows(ints)
+    return rows, n_s, rows["acc"] + accumulator_rows(ints)
+
+
+def _copy_code(rows: dict, n_ground: int, n_step: int, n_rows: int):
+    """Statements that copy a design's parameters into its lane of the scratch rows and zero the sums."""
     copy = _Code(" " * 12)
     for g in range(n_ground):
         for j in range(2):
@@ -834,6 +893,20 @@ def source(ints: dict, lowered: bool = True) -> str:
             copy.put(f"Wf[{(rows['steps'] + 2 * n + j) * LANES} + k] = steps[{n}, {j}, d]")
     for r in range(rows["wear"], n_rows):
         copy.put(f"Wf[{r * LANES} + k] = 0.0")
+    return copy
+
+
+def source(ints: dict, lowered: bool = True) -> str:
+    """The kernel module's source for a plan's integer tables (every plan is covered).
+
+    The module holds ``kernel`` (summaries; the arguments built in :func:`linkwear.fast.run`) and
+    ``kernel_traces`` (the same, with the :data:`TRACE_ARGS` arrays before start and stop). The trace variant
+    runs pass 2 for every chunk, so that designs that do not assemble still get their motion, and writes the
+    per-angle values as it goes."""
+    n_pin, n_body = len(ints["pins"]), len(ints["body_first"])
+    n_ground, n_step = len(ints["ground"]), len(ints["step_kind"])
+    rows, n_s, n_rows = _rows(ints)
+    copy = _copy_code(rows, n_ground, n_step, n_rows)
     pair, outputs = _Code(" " * 20, "a"), _Code(" " * 12, "o")
     _pair(pair, ints, rows)
     _outputs(outputs, ints, rows)
@@ -842,9 +915,14 @@ def source(ints: dict, lowered: bool = True) -> str:
         body, calls[key] = _lowered("_" + key, code, lowered)
         bodies += body
     shared = dict(
-        signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass", n_rows=n_rows, n_s=n_s,
-        n_pt=n_ground + 1 + n_step, n_pin=n_pin, n_ring=2 * n_body + n_pin + 1, **calls,
-    )  # fmt: skip
+        signs="\n".join(f"    sg{n} = sign[{n}]" for n in range(n_step)) or "    pass",
+        n_rows=n_rows,
+        n_s=n_s,
+        n_pt=n_ground + 1 + n_step,
+        n_pin=n_pin,
+        n_ring=2 * n_body + n_pin + 1,
+        **calls,
+    )
     text = _HEADER.format(lanes=LANES) + "\n\n# kernels\n"
     for name, traces in (("kernel", False), ("kernel_traces", True)):
         one, two = _Code(" " * 16, "p"), _Code(" " * 20, "q")
@@ -858,10 +936,15 @@ def source(ints: dict, lowered: bool = True) -> str:
         body3, call3 = _lowered("_sums" + tag, three, lowered)
         bodies += body1 + body2 + body3
         text += _FUNCTION.format(
-            name=name, args=_signature(name, traces), pass1=call1, pass2=call2, sums=call3,
+            name=name,
+            args=_signature(name, traces),
+            pass1=call1,
+            pass2=call2,
+            sums=call3,
             setup="_setup" if traces else "if not _setup",
-            skip="" if traces else ":\n            continue", **shared,
-        )  # fmt: skip
+            skip="" if traces else ":\n            continue",
+            **shared,
+        )
     return text.replace("\n\n# kernels\n", bodies + "\n\n# kernels\n", 1)
 
 

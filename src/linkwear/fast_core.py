@@ -33,21 +33,80 @@ LANES = 128
 # The kernels' outputs, read by name: the columns of ``scal`` (per design) and of ``per_pin`` (per design and pin);
 # linkwear.fast.run reads them through these tuples, the kernels write them through the slot names below.
 SUMMARY_SCALARS = (
-    "margin", "duty", "step", "clearance", "flatness", "ripple", "torque_peak", "torque_integral",
-    "energy_check", "power_residual", "newton_euler_residual", "n_ill",
-)  # fmt: skip
-(O_MARGIN, O_DUTY, O_STEP, O_CLEARANCE, O_FLATNESS, O_RIPPLE, O_TORQUE_PEAK, O_TORQUE_INTEGRAL, O_ENERGY_CHECK,
- O_POWER_RESIDUAL, O_NEWTON_EULER_RESIDUAL, O_N_ILL) = range(len(SUMMARY_SCALARS))  # fmt: skip
+    "margin",
+    "duty",
+    "step",
+    "clearance",
+    "flatness",
+    "ripple",
+    "torque_peak",
+    "torque_integral",
+    "energy_check",
+    "power_residual",
+    "newton_euler_residual",
+    "n_ill",
+)
+(
+    O_MARGIN,
+    O_DUTY,
+    O_STEP,
+    O_CLEARANCE,
+    O_FLATNESS,
+    O_RIPPLE,
+    O_TORQUE_PEAK,
+    O_TORQUE_INTEGRAL,
+    O_ENERGY_CHECK,
+    O_POWER_RESIDUAL,
+    O_NEWTON_EULER_RESIDUAL,
+    O_N_ILL,
+) = range(len(SUMMARY_SCALARS))
 SUMMARY_PER_PIN = ("rotation", "net_turns", "mean_force", "peak_force", "wear_mean", "wear_exact")
 (P_ROTATION, P_NET_TURNS, P_MEAN_FORCE, P_PEAK_FORCE, P_WEAR_MEAN, P_WEAR_EXACT) = range(len(SUMMARY_PER_PIN))
 
 
 KERNEL_ARGS = (
-    "theta", "consts", "ground", "radius", "steps", "g_idx", "crank", "crank_f", "kind", "sp", "sign", "bars",
-    "first", "pins", "foot", "nz", "blk_ptr", "blk_rows", "blk_cols", "in_ptr", "ins", "off_ptr", "offs", "pv_ptr",
-    "pv", "tg_ptr", "tg", "cl_ptr", "cl", "rem_ptr", "rem", "n_body", "ok", "scal", "per_pin", "zero_ptr", "zero",
-    "acc_out", "fl_on", "fl_off", "fl_d",
-)  # fmt: skip
+    "theta",
+    "consts",
+    "ground",
+    "radius",
+    "steps",
+    "g_idx",
+    "crank",
+    "crank_f",
+    "kind",
+    "sp",
+    "sign",
+    "bars",
+    "first",
+    "pins",
+    "foot",
+    "nz",
+    "blk_ptr",
+    "blk_rows",
+    "blk_cols",
+    "in_ptr",
+    "ins",
+    "off_ptr",
+    "offs",
+    "pv_ptr",
+    "pv",
+    "tg_ptr",
+    "tg",
+    "cl_ptr",
+    "cl",
+    "rem_ptr",
+    "rem",
+    "n_body",
+    "ok",
+    "scal",
+    "per_pin",
+    "zero_ptr",
+    "zero",
+    "acc_out",
+    "fl_on",
+    "fl_off",
+    "fl_d",
+)
 """The generated kernels' arguments (before the traces, start and stop), in order: written once, here. Those
 that are plan tables have the table's name, or the one in :data:`PLAN_INTS` / :data:`PLAN_FLOATS`."""
 
@@ -58,8 +117,30 @@ PLAN_FLOATS = {"crank_f": "crank", "sign": "step_sign"}
 
 # Rows of a chunk's scratch table S (rows, LANES): the per-design numbers the passes share. Rows from FSUM on
 # hold each pin's force sum, then each body's mass and inertia, then each bar's weight (see scratch_rows).
-(WORST, LO, HI, LIMIT, REACH, TINY, FPEAK, N_GOOD, N_ILL, T_PEAK, T_INT, E_DIFF, WORST_F, WORST_M,
- G_CNT, G_XMIN, G_XMAX, G_Y, G_YY, G_V, G_VV, FSUM) = range(22)  # fmt: skip
+(
+    WORST,
+    LO,
+    HI,
+    LIMIT,
+    REACH,
+    TINY,
+    FPEAK,
+    N_GOOD,
+    N_ILL,
+    T_PEAK,
+    T_INT,
+    E_DIFF,
+    WORST_F,
+    WORST_M,
+    G_CNT,
+    G_XMIN,
+    G_XMAX,
+    G_Y,
+    G_YY,
+    G_V,
+    G_VV,
+    FSUM,
+) = range(22)
 
 
 def scratch_rows(n_pin, n_body, n_bar):
@@ -260,8 +341,10 @@ def clean(folder: Path):
     """:func:`scrub` the folder, and say in one line what was removed."""
     removed = scrub(folder)
     if removed:
-        _notice(f"removed {len(removed)} file(s) that linkwear did not write from the kernel cache folder {folder} "
-                f"(e.g. {removed[0].name})")  # fmt: skip
+        _notice(
+            f"removed {len(removed)} file(s) that linkwear did not write from the kernel cache folder {folder} "
+            f"(e.g. {removed[0].name})"
+        )
 
 
 def _choose(candidates, chosen):

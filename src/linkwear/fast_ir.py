@@ -30,10 +30,22 @@ from numba.np.arrayobj import load_item, store_item
 
 from . import fast_batch
 
-_BINARY = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-           ast.BitAnd: operator.and_, ast.BitOr: operator.or_}  # fmt: skip
-_COMPARE = {ast.Lt: operator.lt, ast.LtE: operator.le, ast.Gt: operator.gt, ast.GtE: operator.ge,
-            ast.Eq: operator.eq, ast.NotEq: operator.ne}  # fmt: skip
+_BINARY = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.BitAnd: operator.and_,
+    ast.BitOr: operator.or_,
+}
+_COMPARE = {
+    ast.Lt: operator.lt,
+    ast.LtE: operator.le,
+    ast.Gt: operator.gt,
+    ast.GtE: operator.ge,
+    ast.Eq: operator.eq,
+    ast.NotEq: operator.ne,
+}
 _CALLS = {"sqrt": math.sqrt, "abs": abs, "floor": np.floor}  # math.sqrt, abs, np.floor (one argument)
 _GLOBALS = {"math", "np", "abs", "min", "max", "sel", "atan2"}
 
@@ -212,8 +224,9 @@ def atan2(low: _Lowering, y, x):
         cmp = operator.lt if name == "min" else operator.gt
         return f8, do_minmax(low.context, low.builder, [f8, f8], [a[1], b[1]], cmp)
 
-    add, sub, mul, div = (lambda a, b, op=op: low.apply(op, a, b) for op in
-                          (operator.add, operator.sub, operator.mul, operator.truediv))  # fmt: skip
+    add, sub, mul, div = (
+        lambda a, b, op=op: low.apply(op, a, b) for op in (operator.add, operator.sub, operator.mul, operator.truediv)
+    )
     ax, ay = low.apply(abs, x), low.apply(abs, y)
     hi, lo = minmax("max", ax, ay), minmax("min", ax, ay)
     t = sel(low.apply(operator.gt, hi, c(0.0)), div(lo, hi), c(0.0))

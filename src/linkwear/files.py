@@ -168,8 +168,10 @@ def _read_regular(path: Path) -> bytes | None:
         if not stat.S_ISREG(info.st_mode):
             return None
         if info.st_size > JSON_LIMIT:
-            refuse(path, f"is larger than any linkwear record ({info.st_size / 2**20:.0f} MiB > "
-                          f"{JSON_LIMIT / 2**20:.0f} MiB)")  # fmt: skip
+            refuse(
+                path,
+                f"is larger than any linkwear record ({info.st_size / 2**20:.0f} MiB > {JSON_LIMIT / 2**20:.0f} MiB)",
+            )
         return fh.read()
 
 
@@ -257,8 +259,25 @@ class ArrayArchive:
         flags = 0 if raw.isascii() else 0x800  # bit 11: the name is UTF-8
         crc, when = zipfile.crc32(data), (0, 1 << 5 | 1)  # 1980-01-01 00:00: the same bytes for the same arrays
         head = struct.pack("<IHHHHHIIIHH", 0x04034B50, 20, flags, 0, *when, crc, len(data), len(data), len(raw), 0)
-        central = struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 20, 20, flags, 0, *when, crc, len(data), len(data),
-                              len(raw), 0, 0, 0, 0, 0, offset)  # fmt: skip
+        central = struct.pack(
+            "<IHHHHHHIIIHHHHHII",
+            0x02014B50,
+            20,
+            20,
+            flags,
+            0,
+            *when,
+            crc,
+            len(data),
+            len(data),
+            len(raw),
+            0,
+            0,
+            0,
+            0,
+            0,
+            offset,
+        )
         return head + raw + data, central + raw
 
 
@@ -287,8 +306,9 @@ def load_arrays(path, *, what: str = "linkwear checkpoint") -> tuple:
                 if name == info.filename or name in arrays:
                     refuse(path, f"is not a {what} (a member {info.filename!r} that is not one .npy array)")
                 if info.compress_type != zipfile.ZIP_STORED or info.file_size > size:
-                    refuse(path, f"is not a {what} (its member {info.filename!r} is compressed or larger than the "
-                                  "file)")  # fmt: skip
+                    refuse(
+                        path, f"is not a {what} (its member {info.filename!r} is compressed or larger than the file)"
+                    )
                 with archive.open(info) as member:
                     arrays[name] = _read_member(member, info, path, what)
         if _META not in arrays:

@@ -197,8 +197,10 @@ def joint_steps(mechanism: Mechanism) -> np.ndarray:
     steps: False for a step that places a corner of one rigid body (its point and both parents are points of the
     same body), whose angle never changes and transmits nothing (Jansen's J3 and F, TrotBot's J8)."""
     bodies = [{p for bar in body.bars for p in bar} for body in mechanism.bodies]
-    return np.array([not any({s.point, *s.parents} <= points for points in bodies)
-                     for s in mechanism.steps if s.kind == "circle"], dtype=bool)  # fmt: skip
+    return np.array(
+        [not any({s.point, *s.parents} <= points for points in bodies) for s in mechanism.steps if s.kind == "circle"],
+        dtype=bool,
+    )
 
 
 def smallest_joint_angle(mechanism: Mechanism, per_step) -> np.ndarray:

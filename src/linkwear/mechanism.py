@@ -184,8 +184,7 @@ def _check_number(value, where):
         number = math.inf
     if not math.isfinite(number) or abs(number) > MAX_NUMBER:
         raise InvalidInputError(
-            f"{where} holds the number {_short(value)}; numbers must be finite and at most {MAX_NUMBER:g} in "
-            "magnitude."
+            f"{where} holds the number {_short(value)}; numbers must be finite and at most {MAX_NUMBER:g} in magnitude."
         )
 
 
@@ -503,9 +502,20 @@ class _Parser:
     def mechanism(self) -> Mechanism:
         raw = self.raw
         known_top = {
-            "name", "title", "source", "default_assembly", "stance_fraction", "lengths_mm", "ground",
-            "crank", "steps", "bodies", "pins", "foot", "assembly",
-        }  # fmt: skip
+            "name",
+            "title",
+            "source",
+            "default_assembly",
+            "stance_fraction",
+            "lengths_mm",
+            "ground",
+            "crank",
+            "steps",
+            "bodies",
+            "pins",
+            "foot",
+            "assembly",
+        }
         for key in raw:
             if key not in known_top:
                 self.fail(key, f"is not a known field; known fields are {', '.join(sorted(known_top))}")
@@ -721,7 +731,8 @@ class _Parser:
                 if not on_body:
                     self.fail(where + ".point", f"point {_short(point)} is not a point of body {_short(body)}")
             name = self.label(
-                self.get(table, "name", str, where + ".name", f"{point} ({pair[0]}-{pair[1]})"), where + ".name",
+                self.get(table, "name", str, where + ".name", f"{point} ({pair[0]}-{pair[1]})"),
+                where + ".name",
                 "a pin name",
             )
             if name in names:

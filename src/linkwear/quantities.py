@@ -124,8 +124,17 @@ def _q(name, unit, scope, description, *, record_unit=None, display_unit=None, *
     record_unit = unit if record_unit is None else record_unit
     display_unit = record_unit if display_unit is None else display_unit
     contracts = MappingProxyType(dict(kw.pop("contracts", {})))
-    return Quantity(name, unit, scope, description, record_unit=record_unit, display_unit=display_unit,
-                    contracts=contracts, label=kw.pop("label", name.replace("_", " ")), **kw)  # fmt: skip
+    return Quantity(
+        name,
+        unit,
+        scope,
+        description,
+        record_unit=record_unit,
+        display_unit=display_unit,
+        contracts=contracts,
+        label=kw.pop("label", name.replace("_", " ")),
+        **kw,
+    )
 
 
 def _c(json=None, summary=None, csv=None, fast=None) -> dict:
@@ -139,88 +148,319 @@ _PV = "MPa m/s"
 _DEG = "deg"
 _TABLE = (
     # -------------------------------------------------------------------------------------------- per design
-    _q("assembles", "-", "design", "the design assembles at every crank angle (and between them)", kind="bool",
-       contracts=_c(json="assembles", fast="ok")),
-    _q("margin", "-", "design", "worst circle-step margin over the cycle; negative: does not assemble",
-       label="assembly margin", contracts=_c(json="assembly_margin", summary="assembly_margin", csv="assembly_margin",
-                                             fast="margin")),
-    _q("duty", "-", "design", "duty factor: the fraction of the cycle in stance", fmt=".4f",
-       contracts=_c(json="gait.duty", summary="duty", csv="duty", fast="duty")),
-    _q("step", "m", "design", "step length: the foot's horizontal travel in stance", record_unit=_M, fmt=".2f",
-       contracts=_c(json="gait.step_mm", summary="step_mm", csv="step_mm", fast="step")),
-    _q("clearance", "m", "design", "ground clearance: the foot's highest point above its stance height",
-       record_unit=_M, fmt=".2f", contracts=_c(json="gait.clearance_mm", summary="clearance_mm", csv="clearance_mm",
-                                               fast="clearance")),
-    _q("flatness", "-", "design", "stance flatness: the foot's vertical spread in stance over the step", fmt=".4f",
-       contracts=_c(json="gait.flatness", summary="flatness", csv="flatness", fast="flatness")),
-    _q("ripple", "-", "design", "velocity ripple: the foot's horizontal speed spread in stance over its mean",
-       fmt=".4f", contracts=_c(json="gait.ripple", summary="ripple", csv="ripple", fast="ripple")),
-    _q("wear_total_mean", "m^3", "design", "total pin wear per cycle, mean-force form", display_unit=_W, fmt=".3f",
-       contracts=_c(json="wear_total_mean_m3", summary="wear_total_mean_m3", csv="wear_total_mean_m3")),
-    _q("wear_total_exact", "m^3", "design", "total pin wear per cycle, exact form", display_unit=_W, fmt=".3f",
-       contracts=_c(json="wear_total_exact_m3", summary="wear_total_exact_m3", csv="wear_total_exact_m3")),
-    _q("crank_share", "-", "design", "share of the total mean-force wear at the crank bearing(s)",
-       label="crank bearing share of wear", contracts=_c(json="crank_wear_share")),
-    _q("crank_torque_peak", "N m", "design", "peak |crank torque| over the cycle", label="crank torque peak |tau|",
-       fmt=".4f", contracts=_c(json="crank_torque_peak_Nm", summary="crank_torque_peak_Nm", csv="crank_torque_peak_Nm",
-                               fast="torque_peak")),
-    _q("crank_torque_max", "N m", "design", "peak driving crank torque, max tau over the cycle (needs traces)",
-       label="driving max", fmt=".4f", contracts=_c(json="crank_torque_max_Nm")),
-    _q("crank_torque_min", "N m", "design", "peak braking crank torque, min tau over the cycle (needs traces)",
-       label="braking min", fmt=".4f", contracts=_c(json="crank_torque_min_Nm")),
-    _q("crank_torque_integral", "N m rad", "design", "cycle integral of the crank torque: the drive's net work",
-       label="crank torque cycle integral", fmt=".2e",
-       contracts=_c(json="crank_torque_cycle_integral_Nm_rad", fast="torque_integral")),
-    _q("energy_check", "-", "design", "max |tau_energy - tau_multiplier| / max |tau_multiplier|",
-       label="energy-method torque, max rel. diff", fmt=".2e",
-       contracts=_c(json="energy_check_max_rel_diff", fast="energy_check")),
-    _q("power_residual", "-", "design", "power balance residual by finite differences",
-       label="power balance residual (finite differences)", fmt=".2e",
-       contracts=_c(json="power_balance_residual", fast="power_residual")),
-    _q("newton_euler_residual", "-", "design", "Newton-Euler balance residual of the worst body",
-       label="Newton-Euler residual, worst body", fmt=".2e",
-       contracts=_c(json="newton_euler_residual", fast="newton_euler_residual")),
-    _q("cond_max", "-", "design", "largest cond(Phi_q^T) over the cycle (dense method only)",
-       label="max cond(Phi_q^T)", fmt=".3e", contracts=_c(json="cond_max")),
-    _q("n_ill", "-", "design", "crank angles solved by least squares and left out of the mean forces", kind="int",
-       label="angles solved by least squares", fmt="d", contracts=_c(json="ill_conditioned_angles", fast="n_ill")),
-    _q("singular", "-", "design", "assembles, but the statics is singular somewhere or a number is not finite",
-       kind="bool", contracts=_c(json="singular")),
-    _q("transmission_angle_min", "rad", "design", "smallest transmission angle of any circle step over the cycle, "
-       "folded to [0, 90 deg]", record_unit=_DEG, label="min transmission angle", fmt=".2f",
-       contracts=_c(json="transmission_angle_min_deg", summary="transmission_angle_min_deg",
-                    csv="transmission_angle_min_deg", fast="transmission_angle_min")),
-    _q("transmission_ok", "-", "design", "the min transmission angle is at least the settings' transmission_limit",
-       kind="bool", label="transmission angle >= limit", contracts=_c(json="transmission_ok")),
-    _q("pv_peak_max", "Pa m/s", "design", "the largest pin's peak bearing p.v", record_unit=_PV,
-       label="peak p.v, largest pin", fmt=".4g", contracts=_c(json="pv_peak_max_MPa_m_s",
-                                                            summary="pv_peak_max_MPa_m_s", csv="pv_peak_max_MPa_m_s")),
+    _q(
+        "assembles",
+        "-",
+        "design",
+        "the design assembles at every crank angle (and between them)",
+        kind="bool",
+        contracts=_c(json="assembles", fast="ok"),
+    ),
+    _q(
+        "margin",
+        "-",
+        "design",
+        "worst circle-step margin over the cycle; negative: does not assemble",
+        label="assembly margin",
+        contracts=_c(json="assembly_margin", summary="assembly_margin", csv="assembly_margin", fast="margin"),
+    ),
+    _q(
+        "duty",
+        "-",
+        "design",
+        "duty factor: the fraction of the cycle in stance",
+        fmt=".4f",
+        contracts=_c(json="gait.duty", summary="duty", csv="duty", fast="duty"),
+    ),
+    _q(
+        "step",
+        "m",
+        "design",
+        "step length: the foot's horizontal travel in stance",
+        record_unit=_M,
+        fmt=".2f",
+        contracts=_c(json="gait.step_mm", summary="step_mm", csv="step_mm", fast="step"),
+    ),
+    _q(
+        "clearance",
+        "m",
+        "design",
+        "ground clearance: the foot's highest point above its stance height",
+        record_unit=_M,
+        fmt=".2f",
+        contracts=_c(json="gait.clearance_mm", summary="clearance_mm", csv="clearance_mm", fast="clearance"),
+    ),
+    _q(
+        "flatness",
+        "-",
+        "design",
+        "stance flatness: the foot's vertical spread in stance over the step",
+        fmt=".4f",
+        contracts=_c(json="gait.flatness", summary="flatness", csv="flatness", fast="flatness"),
+    ),
+    _q(
+        "ripple",
+        "-",
+        "design",
+        "velocity ripple: the foot's horizontal speed spread in stance over its mean",
+        fmt=".4f",
+        contracts=_c(json="gait.ripple", summary="ripple", csv="ripple", fast="ripple"),
+    ),
+    _q(
+        "wear_total_mean",
+        "m^3",
+        "design",
+        "total pin wear per cycle, mean-force form",
+        display_unit=_W,
+        fmt=".3f",
+        contracts=_c(json="wear_total_mean_m3", summary="wear_total_mean_m3", csv="wear_total_mean_m3"),
+    ),
+    _q(
+        "wear_total_exact",
+        "m^3",
+        "design",
+        "total pin wear per cycle, exact form",
+        display_unit=_W,
+        fmt=".3f",
+        contracts=_c(json="wear_total_exact_m3", summary="wear_total_exact_m3", csv="wear_total_exact_m3"),
+    ),
+    _q(
+        "crank_share",
+        "-",
+        "design",
+        "share of the total mean-force wear at the crank bearing(s)",
+        label="crank bearing share of wear",
+        contracts=_c(json="crank_wear_share"),
+    ),
+    _q(
+        "crank_torque_peak",
+        "N m",
+        "design",
+        "peak |crank torque| over the cycle",
+        label="crank torque peak |tau|",
+        fmt=".4f",
+        contracts=_c(
+            json="crank_torque_peak_Nm", summary="crank_torque_peak_Nm", csv="crank_torque_peak_Nm", fast="torque_peak"
+        ),
+    ),
+    _q(
+        "crank_torque_max",
+        "N m",
+        "design",
+        "peak driving crank torque, max tau over the cycle (needs traces)",
+        label="driving max",
+        fmt=".4f",
+        contracts=_c(json="crank_torque_max_Nm"),
+    ),
+    _q(
+        "crank_torque_min",
+        "N m",
+        "design",
+        "peak braking crank torque, min tau over the cycle (needs traces)",
+        label="braking min",
+        fmt=".4f",
+        contracts=_c(json="crank_torque_min_Nm"),
+    ),
+    _q(
+        "crank_torque_integral",
+        "N m rad",
+        "design",
+        "cycle integral of the crank torque: the drive's net work",
+        label="crank torque cycle integral",
+        fmt=".2e",
+        contracts=_c(json="crank_torque_cycle_integral_Nm_rad", fast="torque_integral"),
+    ),
+    _q(
+        "energy_check",
+        "-",
+        "design",
+        "max |tau_energy - tau_multiplier| / max |tau_multiplier|",
+        label="energy-method torque, max rel. diff",
+        fmt=".2e",
+        contracts=_c(json="energy_check_max_rel_diff", fast="energy_check"),
+    ),
+    _q(
+        "power_residual",
+        "-",
+        "design",
+        "power balance residual by finite differences",
+        label="power balance residual (finite differences)",
+        fmt=".2e",
+        contracts=_c(json="power_balance_residual", fast="power_residual"),
+    ),
+    _q(
+        "newton_euler_residual",
+        "-",
+        "design",
+        "Newton-Euler balance residual of the worst body",
+        label="Newton-Euler residual, worst body",
+        fmt=".2e",
+        contracts=_c(json="newton_euler_residual", fast="newton_euler_residual"),
+    ),
+    _q(
+        "cond_max",
+        "-",
+        "design",
+        "largest cond(Phi_q^T) over the cycle (dense method only)",
+        label="max cond(Phi_q^T)",
+        fmt=".3e",
+        contracts=_c(json="cond_max"),
+    ),
+    _q(
+        "n_ill",
+        "-",
+        "design",
+        "crank angles solved by least squares and left out of the mean forces",
+        kind="int",
+        label="angles solved by least squares",
+        fmt="d",
+        contracts=_c(json="ill_conditioned_angles", fast="n_ill"),
+    ),
+    _q(
+        "singular",
+        "-",
+        "design",
+        "assembles, but the statics is singular somewhere or a number is not finite",
+        kind="bool",
+        contracts=_c(json="singular"),
+    ),
+    _q(
+        "transmission_angle_min",
+        "rad",
+        "design",
+        "smallest transmission angle of any circle step over the cycle, folded to [0, 90 deg]",
+        record_unit=_DEG,
+        label="min transmission angle",
+        fmt=".2f",
+        contracts=_c(
+            json="transmission_angle_min_deg",
+            summary="transmission_angle_min_deg",
+            csv="transmission_angle_min_deg",
+            fast="transmission_angle_min",
+        ),
+    ),
+    _q(
+        "transmission_ok",
+        "-",
+        "design",
+        "the min transmission angle is at least the settings' transmission_limit",
+        kind="bool",
+        label="transmission angle >= limit",
+        contracts=_c(json="transmission_ok"),
+    ),
+    _q(
+        "pv_peak_max",
+        "Pa m/s",
+        "design",
+        "the largest pin's peak bearing p.v",
+        record_unit=_PV,
+        label="peak p.v, largest pin",
+        fmt=".4g",
+        contracts=_c(json="pv_peak_max_MPa_m_s", summary="pv_peak_max_MPa_m_s", csv="pv_peak_max_MPa_m_s"),
+    ),
     # ------------------------------------------------------------------------------------------ per circle step
-    _q("transmission_angle_min_steps", "rad", "step", "smallest transmission angle of each circle step over the "
-       "cycle", record_unit=_DEG, label="min transmission angle", fmt=".2f",
-       contracts=_c(json="transmission_angle_min_steps_deg", fast="transmission_angle_min_steps")),
+    _q(
+        "transmission_angle_min_steps",
+        "rad",
+        "step",
+        "smallest transmission angle of each circle step over the cycle",
+        record_unit=_DEG,
+        label="min transmission angle",
+        fmt=".2f",
+        contracts=_c(json="transmission_angle_min_steps_deg", fast="transmission_angle_min_steps"),
+    ),
     # ----------------------------------------------------------------------------------------------- per pin
-    _q("rotation", "rad", "pin", "relative rotation of the pin's two bodies per cycle", fmt=".3f",
-       contracts=_c(json="pins[].rotation_rad", fast="rotation")),
-    _q("net_turns", "-", "pin", "net relative revolutions per cycle", kind="int",
-       contracts=_c(json="pins[].net_turns", fast="net_turns")),
-    _q("slip_dominated", "-", "pin", "the pin turns through full revolutions; else it is load-dominated",
-       kind="bool", label="regime", labels=("load-dominated", "slip-dominated"), contracts=_c(json="pins[].regime")),
-    _q("mean_force", "N", "pin", "cycle-mean |pin force| over the well-conditioned angles", label="mean |F|",
-       fmt=".3f", contracts=_c(json="pins[].mean_force_N", fast="mean_force")),
-    _q("peak_force", "N", "pin", "peak |pin force| over the cycle", label="peak |F|", fmt=".2f",
-       contracts=_c(json="pins[].peak_force_N", fast="peak_force")),
-    _q("wear_mean", "m^3", "pin", "pin wear per cycle, mean-force (Archard) form", display_unit=_W, fmt=".3f",
-       contracts=_c(json="pins[].wear_mean_m3", fast="wear_mean")),
-    _q("wear_exact", "m^3", "pin", "pin wear per cycle, exact form (force and rotation step by step)",
-       display_unit=_W, fmt=".3f", contracts=_c(json="pins[].wear_exact_m3", fast="wear_exact")),
-    _q("pv_peak", "Pa m/s", "pin", "peak bearing p.v over the cycle, p = |F| / (2 r_pin L_pin), v = r_pin |dphi/dt|",
-       record_unit=_PV, label="peak p.v", fmt=".4f", contracts=_c(json="pins[].pv_peak_MPa_m_s", fast="pv_peak")),
-    _q("pv_mean", "Pa m/s", "pin", "cycle-mean bearing p.v over the well-conditioned angles", record_unit=_PV,
-       label="mean p.v", fmt=".4f", contracts=_c(json="pins[].pv_mean_MPa_m_s", fast="pv_mean")),
+    _q(
+        "rotation",
+        "rad",
+        "pin",
+        "relative rotation of the pin's two bodies per cycle",
+        fmt=".3f",
+        contracts=_c(json="pins[].rotation_rad", fast="rotation"),
+    ),
+    _q(
+        "net_turns",
+        "-",
+        "pin",
+        "net relative revolutions per cycle",
+        kind="int",
+        contracts=_c(json="pins[].net_turns", fast="net_turns"),
+    ),
+    _q(
+        "slip_dominated",
+        "-",
+        "pin",
+        "the pin turns through full revolutions; else it is load-dominated",
+        kind="bool",
+        label="regime",
+        labels=("load-dominated", "slip-dominated"),
+        contracts=_c(json="pins[].regime"),
+    ),
+    _q(
+        "mean_force",
+        "N",
+        "pin",
+        "cycle-mean |pin force| over the well-conditioned angles",
+        label="mean |F|",
+        fmt=".3f",
+        contracts=_c(json="pins[].mean_force_N", fast="mean_force"),
+    ),
+    _q(
+        "peak_force",
+        "N",
+        "pin",
+        "peak |pin force| over the cycle",
+        label="peak |F|",
+        fmt=".2f",
+        contracts=_c(json="pins[].peak_force_N", fast="peak_force"),
+    ),
+    _q(
+        "wear_mean",
+        "m^3",
+        "pin",
+        "pin wear per cycle, mean-force (Archard) form",
+        display_unit=_W,
+        fmt=".3f",
+        contracts=_c(json="pins[].wear_mean_m3", fast="wear_mean"),
+    ),
+    _q(
+        "wear_exact",
+        "m^3",
+        "pin",
+        "pin wear per cycle, exact form (force and rotation step by step)",
+        display_unit=_W,
+        fmt=".3f",
+        contracts=_c(json="pins[].wear_exact_m3", fast="wear_exact"),
+    ),
+    _q(
+        "pv_peak",
+        "Pa m/s",
+        "pin",
+        "peak bearing p.v over the cycle, p = |F| / (2 r_pin L_pin), v = r_pin |dphi/dt|",
+        record_unit=_PV,
+        label="peak p.v",
+        fmt=".4f",
+        contracts=_c(json="pins[].pv_peak_MPa_m_s", fast="pv_peak"),
+    ),
+    _q(
+        "pv_mean",
+        "Pa m/s",
+        "pin",
+        "cycle-mean bearing p.v over the well-conditioned angles",
+        record_unit=_PV,
+        label="mean p.v",
+        fmt=".4f",
+        contracts=_c(json="pins[].pv_mean_MPa_m_s", fast="pv_mean"),
+    ),
     # ------------------------------------------------------------------------------------------ design inputs
-    _q("lengths", "m", "link", "the link lengths of the design", record_unit=_M,
-       contracts=_c(json="lengths_mm", summary="lengths_mm", csv="{link}_mm")),
+    _q(
+        "lengths",
+        "m",
+        "link",
+        "the link lengths of the design",
+        record_unit=_M,
+        contracts=_c(json="lengths_mm", summary="lengths_mm", csv="{link}_mm"),
+    ),
     # ------------------------------------------------------------------------------------- per crank angle
     _q("theta", "rad", "angle", "crank angle of each sample (periodic grid)"),
     _q("step_margin", "-", "angle, step", "circle-step margin per angle (NaN after an earlier failure)"),
@@ -238,21 +478,51 @@ _TABLE = (
     _q("transmission_angle", "rad", "angle, step", "transmission angle of each circle step, folded to [0, 90 deg]"),
     _q("pressure_velocity", "Pa m/s", "angle, pin", "bearing p.v of each pin"),
     # ------------------------------------------------------------------------------ quantities of the studies
-    _q("wear_total", "m^3", "design", "total pin wear per cycle in the study's wear form (mean or exact)",
-       study=True, contracts=_c(summary="wear_total_m3", csv="wear_total_m3")),
-    _q("wear_peak", "m^3", "design", "the largest pin's wear per cycle in the study's wear form", study=True,
-       contracts=_c(summary="wear_peak_m3", csv="wear_peak_m3")),
-    _q("wear_pins", "m^3", "pin", "pin wear per cycle in the study's wear form (wear_mean or wear_exact)",
-       study=True),
-    _q("f1", "-", "design", "gait error: w flatness/flatness0 + (1 - w) ripple/ripple0", study=True,
-       contracts=_c(summary="f1", csv="f1")),
-    _q("f2", "-", "design", "wear ratio: total wear / the baseline's", study=True,
-       contracts=_c(summary="f2", csv="f2")),
-    _q("wear_reduction", "-", "design", "1 - total wear / the baseline's", study=True,
-       contracts=_c(summary="wear_reduction", csv="wear_reduction")),
-    _q("max_link_change", "-", "design", "largest |L / L0 - 1| over the links", study=True,
-       contracts=_c(summary="max_link_change", csv="max_link_change")),
-)  # fmt: skip
+    _q(
+        "wear_total",
+        "m^3",
+        "design",
+        "total pin wear per cycle in the study's wear form (mean or exact)",
+        study=True,
+        contracts=_c(summary="wear_total_m3", csv="wear_total_m3"),
+    ),
+    _q(
+        "wear_peak",
+        "m^3",
+        "design",
+        "the largest pin's wear per cycle in the study's wear form",
+        study=True,
+        contracts=_c(summary="wear_peak_m3", csv="wear_peak_m3"),
+    ),
+    _q("wear_pins", "m^3", "pin", "pin wear per cycle in the study's wear form (wear_mean or wear_exact)", study=True),
+    _q(
+        "f1",
+        "-",
+        "design",
+        "gait error: w flatness/flatness0 + (1 - w) ripple/ripple0",
+        study=True,
+        contracts=_c(summary="f1", csv="f1"),
+    ),
+    _q(
+        "f2", "-", "design", "wear ratio: total wear / the baseline's", study=True, contracts=_c(summary="f2", csv="f2")
+    ),
+    _q(
+        "wear_reduction",
+        "-",
+        "design",
+        "1 - total wear / the baseline's",
+        study=True,
+        contracts=_c(summary="wear_reduction", csv="wear_reduction"),
+    ),
+    _q(
+        "max_link_change",
+        "-",
+        "design",
+        "largest |L / L0 - 1| over the links",
+        study=True,
+        contracts=_c(summary="max_link_change", csv="max_link_change"),
+    ),
+)
 
 QUANTITIES = MappingProxyType({q.name: q for q in _TABLE})
 """Name -> :class:`Quantity`, in the order of the records."""
@@ -318,8 +588,9 @@ def record_value(record: dict, name: str):
     q = quantity(name)
     path = q.contracts.get("evaluate_json")
     if q.scope not in ("design", "link") or path is None:
-        raise MissingQuantityError(f"The quantity {name!r} ({q.scope} scope) is not a per-design number of an "
-                                   "evaluate record.")  # fmt: skip
+        raise MissingQuantityError(
+            f"The quantity {name!r} ({q.scope} scope) is not a per-design number of an evaluate record."
+        )
     node = record
     for part in path.split("."):
         if not isinstance(node, dict) or part not in node:
@@ -333,8 +604,9 @@ def pin_key(name: str) -> str:
     q = quantity(name)
     path = q.contracts.get("evaluate_json", "")
     if q.scope != "pin" or not path.startswith("pins[]."):
-        raise MissingQuantityError(f"The quantity {name!r} ({q.scope} scope) is not a per-pin number of an evaluate "
-                                   "record.")  # fmt: skip
+        raise MissingQuantityError(
+            f"The quantity {name!r} ({q.scope} scope) is not a per-pin number of an evaluate record."
+        )
     return path[len("pins[].") :]
 
 
@@ -353,5 +625,6 @@ def pin_value(record: dict, pin: str, name: str):
     for p, v in zip(record["pins"], values, strict=True):
         if p.get("name") == pin:
             return v
-    raise MissingQuantityError(f"The evaluate record has no pin {pin!r}; its pins: "
-                               f"{', '.join(p.get('name', '?') for p in record['pins'])}.")  # fmt: skip
+    raise MissingQuantityError(
+        f"The evaluate record has no pin {pin!r}; its pins: {', '.join(p.get('name', '?') for p in record['pins'])}."
+    )

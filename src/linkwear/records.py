@@ -53,20 +53,31 @@ def _strict(value, path, reasons):
     if isinstance(value, list):
         return [_strict(v, f"{path}[{n}]", reasons) for n, v in enumerate(value)]
     if isinstance(value, (float, np.floating)) and not math.isfinite(value):
-        reasons.setdefault(path, "not a number (the computation gave NaN)" if math.isnan(value)
-                           else f"not finite (the computation overflowed to {float(value)})")  # fmt: skip
+        reasons.setdefault(
+            path,
+            "not a number (the computation gave NaN)"
+            if math.isnan(value)
+            else f"not finite (the computation overflowed to {float(value)})",
+        )
         return None
     return value
 
 
 DESCRIPTIVE_KEYS = {
-    "mechanism": "the mechanism's name", "source": "where its description comes from", "assembly": "the mode",
-    "angles": "crank-angle samples (a setting)", "settings": "the operating point and model constants",
-    "failure": "where a design that does not assemble fails", "gait": "the section of the gait quantities",
-    "pins": "the per-pin entries", "pins[].name": "the pin's name", "pins[].point": "the pin's point",
-    "pins[].bodies": "the pin's two bodies", "singular_reason": "why a design is singular",
+    "mechanism": "the mechanism's name",
+    "source": "where its description comes from",
+    "assembly": "the mode",
+    "angles": "crank-angle samples (a setting)",
+    "settings": "the operating point and model constants",
+    "failure": "where a design that does not assemble fails",
+    "gait": "the section of the gait quantities",
+    "pins": "the per-pin entries",
+    "pins[].name": "the pin's name",
+    "pins[].point": "the pin's point",
+    "pins[].bodies": "the pin's two bodies",
+    "singular_reason": "why a design is singular",
     "null_reasons": "why a number is null",
-}  # fmt: skip
+}
 """The keys of an evaluate record that are not quantities of :mod:`linkwear.quantities` (their sub-keys are not
 quantities either)."""
 
@@ -146,6 +157,7 @@ def _record(ev: Evaluation, design: int) -> dict:
         record["singular_reason"] = (
             f"{int(ev.n_ill[design])} crank angle(s) with cond(Phi_q^T) above {ev.settings.cond_threshold:g}: the "
             "linkage is at or near a lock-up there, and its forces, torque and wear are not meaningful numbers"
-            if ev.n_ill[design] > 0 else "some reported numbers are not finite"
+            if ev.n_ill[design] > 0
+            else "some reported numbers are not finite"
         )
     return record

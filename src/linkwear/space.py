@@ -52,8 +52,7 @@ class DesignSpace:
         for name in names:
             if name not in mech.length_names:
                 raise InvalidInputError(
-                    f"Unknown design variable {name!r}; the links of {mech.name!r} are "
-                    f"{', '.join(mech.length_names)}."
+                    f"Unknown design variable {name!r}; the links of {mech.name!r} are {', '.join(mech.length_names)}."
                 )
         if len(set(names)) != len(names) or not names:
             raise InvalidInputError(f"The design variables must be distinct link names; got {list(names)!r}.")

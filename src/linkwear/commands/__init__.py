@@ -4,4 +4,10 @@ Each module listed in :data:`MODULES` defines ``register(subparsers)``, which ad
 ``set_defaults(func=...)``; the function takes the parsed arguments and returns the exit status.
 """
 
-MODULES = ("verify", "sensitivity", "optimize", "draw", "reproduce",)
+MODULES = (
+    "verify",
+    "sensitivity",
+    "optimize",
+    "draw",
+    "reproduce",
+)

@@ -76,9 +76,13 @@ def add_design_options(p, *, mechanism_default="jansen"):
     p.add_argument("--assembly", metavar="MODE", help="assembly mode (default: the mechanism's default)")
     p.add_argument("--design", metavar="SPEC", nargs="+", action="extend", default=[], help=DESIGN_HELP)
     p.add_argument(
-        "--set", metavar="NAME=MM", nargs="+", action="extend", default=[],
+        "--set",
+        metavar="NAME=MM",
+        nargs="+",
+        action="extend",
+        default=[],
         help="override link lengths [mm] (after --design)",
-    )  # fmt: skip
+    )
 
 
 def design_lengths(mech, args):
@@ -91,11 +95,11 @@ def design_lengths(mech, args):
 def add_settings_options(p, *, angles=361):
     """--angles N, --speed REV_S, --load N."""
     default = "361; fewer with --quick" if angles is None else str(angles)
-    p.add_argument("--angles", type=int, default=angles, metavar="N",
-                   help=f"crank angles per revolution (default: {default})")  # fmt: skip
+    p.add_argument(
+        "--angles", type=int, default=angles, metavar="N", help=f"crank angles per revolution (default: {default})"
+    )
     p.add_argument("--speed", type=float, default=1.0, metavar="REV_S", help="crank speed [rev/s] (default: 1)")
-    p.add_argument("--load", type=float, default=20.0, metavar="N",
-                   help="stance load at the foot [N] (default: 20)")  # fmt: skip
+    p.add_argument("--load", type=float, default=20.0, metavar="N", help="stance load at the foot [N] (default: 20)")
 
 
 def check_speed_load(speed, load, *, speed_flag="--speed", load_flag="--load"):
@@ -123,10 +127,19 @@ def settings_from(args, **overrides) -> Settings:
 
 def add_executor_options(p):
     """--workers N (local process pool), --scheduler ADDRESS (Dask), --chunk-size N."""
-    p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local worker processes (default: none; the fast kernel already uses every core)")  # fmt: skip
-    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="Dask scheduler, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS if set)")  # fmt: skip
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="local worker processes (default: none; the fast kernel already uses every core)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="Dask scheduler, tcp://HOST:PORT (default: $DASK_SCHEDULER_ADDRESS if set)",
+    )
     p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK, metavar="N", help="designs per task")
 
 

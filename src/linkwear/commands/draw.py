@@ -42,8 +42,11 @@ def register(subparsers):
     p.add_argument("--fps", type=int, default=24, metavar="N", help="GIF frames per second (default 24)")
     p.add_argument("--dpi", type=int, default=100, metavar="N", help="resolution of the PNG and GIF (default 100)")
     p.add_argument("--no-labels", action="store_true", help="do not name the points and links")
-    p.add_argument("--all-modes", action="store_true",
-                   help="draw every assembly mode side by side (default --out: <mechanism>-modes.png)")  # fmt: skip
+    p.add_argument(
+        "--all-modes",
+        action="store_true",
+        help="draw every assembly mode side by side (default --out: <mechanism>-modes.png)",
+    )
     p.set_defaults(func=cmd_draw)
 
     p = subparsers.add_parser("new-mechanism", help="write a commented description file to start from")
@@ -112,11 +115,13 @@ def cmd_draw(args) -> int:
     print(f"wrote {out} ({mech.name}, mode {ev.assembly!r}, crank angle {math.degrees(ev.theta[index]):g} deg)")
     if args.gif:
         if _gif_megapixels(args) > NOTICE_GIF_MEGAPIXELS:
-            print(f"linkwear draw: rendering {args.frames} frames at {args.dpi} dpi "
-                  f"({_gif_megapixels(args):.0f} megapixels); this takes a while",
-                  file=sys.stderr, flush=True)  # fmt: skip
-        drawing.animate_linkage(ev, args.gif, frames=args.frames, fps=args.fps, dpi=args.dpi,
-                                labels=not args.no_labels)  # fmt: skip
+            print(
+                f"linkwear draw: rendering {args.frames} frames at {args.dpi} dpi "
+                f"({_gif_megapixels(args):.0f} megapixels); this takes a while",
+                file=sys.stderr,
+                flush=True,
+            )
+        drawing.animate_linkage(ev, args.gif, frames=args.frames, fps=args.fps, dpi=args.dpi, labels=not args.no_labels)
         print(f"wrote {args.gif} ({args.frames} frames, one crank revolution)")
     return 0
 

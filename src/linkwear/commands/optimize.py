@@ -49,9 +49,13 @@ def register(subparsers):
     g.add_argument("--wear", choices=WEAR_FORMS, default=None, help="total-wear form of f2 (default mean)")
     g.add_argument("--variables", metavar="NAMES", help="comma-separated links that vary (default: all but --fixed)")
     g.add_argument("--fixed", metavar="NAMES", help="comma-separated links held fixed (default: frame and crank)")
-    g.add_argument("--min-transmission", type=float, metavar="DEG",
-                   help="every design's min transmission angle must be >= DEG, in (0, 90] (default: no such "
-                   "constraint); needs the dense path until the fast kernel computes it")  # fmt: skip
+    g.add_argument(
+        "--min-transmission",
+        type=float,
+        metavar="DEG",
+        help="every design's min transmission angle must be >= DEG, in (0, 90] (default: no such "
+        "constraint); needs the dense path until the fast kernel computes it",
+    )
     g.add_argument("--box", type=float, metavar="FRACTION", help="box half-width about the baseline (default 0.30)")
     g.add_argument("--seed", type=int, metavar="S", help="the recorded seed every run's seed comes from (default 0)")
     g.add_argument("--out", metavar="DIR", help="output directory (default optimize-MECHANISM-MODE)")
@@ -132,10 +136,14 @@ def cmd_optimize(args) -> int:
     config = config_from(args)
     baseline = parse_set(args.set)
     out = check_output_dir(args.out or default_name(f"optimize-{mech.name}-{mode}"), "--out")
-    check_study_size(mech, kept=config.samples + 4 * config.pop * config.seeds, at_once=min(config.pop, 512),
-                     angles=config.settings.angles, what=f"optimize with --pop {config.pop}, --samples "
-                     f"{config.samples} and --angles {config.settings.angles}",
-                     hint="lower '--pop', '--samples' or '--angles'")  # fmt: skip
+    check_study_size(
+        mech,
+        kept=config.samples + 4 * config.pop * config.seeds,
+        at_once=min(config.pop, 512),
+        angles=config.settings.angles,
+        what=f"optimize with --pop {config.pop}, --samples {config.samples} and --angles {config.settings.angles}",
+        hint="lower '--pop', '--samples' or '--angles'",
+    )
     if args.chunk_size is None:
         workers = args.workers or 1
         args.chunk_size = max(1, -(-config.pop // workers))  # one chunk per worker and generation

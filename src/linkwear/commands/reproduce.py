@@ -59,8 +59,9 @@ def cmd_reproduce(args) -> int:
     executor = executor_from(args)
     from ..report.paper import reproduce  # here, not at the top: every command imports this module (matplotlib)
 
-    with study_io.run_folder(args.out, command="reproduce", inputs=inputs, resume=args.resume, force=args.force,
-                             log=_log):  # fmt: skip
+    with study_io.run_folder(
+        args.out, command="reproduce", inputs=inputs, resume=args.resume, force=args.force, log=_log
+    ):
         with executor:
             summary = reproduce(args.out, config=config, executor=executor, resume=args.resume)
     counts = ", ".join(f"{n} {verdict}" for verdict, n in summary["verdict_counts"].items())

@@ -34,8 +34,20 @@ DRAW_ANGLES = 360
 """Crank-angle samples of the evaluation behind a drawing: one per degree, so whole degrees are exact."""
 STANCE_COLOUR = "#d62728"
 PATH_COLOUR = "0.35"
-_BODY_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22",
-                 "#393b79", "#637939", "#8c6d31", "#7b4173")  # fmt: skip
+_BODY_COLOURS = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#17becf",
+    "#bcbd22",
+    "#393b79",
+    "#637939",
+    "#8c6d31",
+    "#7b4173",
+)
 
 
 # ------------------------------------------------------------------------------------------- geometry
@@ -114,10 +126,21 @@ def failure_message(ev: Evaluation, design: int = 0) -> str:
 # ------------------------------------------------------------------------------------------ static layer
 def _ground_symbol(ax, x: float, y: float, s: float):
     """A pivot triangle with its apex at (x, y) on a hatched base."""
-    ax.add_patch(patches.Polygon([(x, y), (x - 0.9 * s, y - 1.4 * s), (x + 0.9 * s, y - 1.4 * s)],
-                                 closed=True, facecolor="0.85", edgecolor="0.2", lw=1.0, zorder=2))  # fmt: skip
-    ax.add_patch(patches.Rectangle((x - 1.3 * s, y - 2.0 * s), 2.6 * s, 0.6 * s, hatch="////", fill=False,
-                                   edgecolor="0.3", lw=0.0, zorder=2))  # fmt: skip
+    ax.add_patch(
+        patches.Polygon(
+            [(x, y), (x - 0.9 * s, y - 1.4 * s), (x + 0.9 * s, y - 1.4 * s)],
+            closed=True,
+            facecolor="0.85",
+            edgecolor="0.2",
+            lw=1.0,
+            zorder=2,
+        )
+    )
+    ax.add_patch(
+        patches.Rectangle(
+            (x - 1.3 * s, y - 2.0 * s), 2.6 * s, 0.6 * s, hatch="////", fill=False, edgecolor="0.3", lw=0.0, zorder=2
+        )
+    )
     ax.plot([x - 1.3 * s, x + 1.3 * s], [y - 1.4 * s, y - 1.4 * s], color="0.2", lw=1.2, zorder=2)
 
 
@@ -133,8 +156,7 @@ def _foot_path(ax, ev: Evaluation, design: int, s: float):
     ax.axhspan(low, low + ev.mechanism.stance_fraction * (high - low), color=STANCE_COLOUR, alpha=0.08, lw=0, zorder=0)
     x0, x1 = ax.get_xlim()
     ax.plot([x0, x1], [low, low], color="#5a3d1e", lw=1.0, zorder=0.5)
-    ax.fill_between([x0, x1], low - 0.8 * s, low, hatch="///", facecolor="none", edgecolor="#b59a7a", lw=0,
-                    zorder=0.4)  # fmt: skip
+    ax.fill_between([x0, x1], low - 0.8 * s, low, hatch="///", facecolor="none", edgecolor="#b59a7a", lw=0, zorder=0.4)
     _direction_arrows(ax, foot, stance, 1.5 * s)
 
 
@@ -159,9 +181,20 @@ def _direction_arrows(ax, foot: np.ndarray, stance: np.ndarray, length: float):
         if norm == 0.0:
             continue
         half = 0.5 * length * tangent / norm
-        ax.annotate("", xy=foot[i] + half, xytext=foot[i] - half, zorder=1.6,
-                    arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.5, "mutation_scale": 17,
-                                "shrinkA": 0, "shrinkB": 0})  # fmt: skip
+        ax.annotate(
+            "",
+            xy=foot[i] + half,
+            xytext=foot[i] - half,
+            zorder=1.6,
+            arrowprops={
+                "arrowstyle": "-|>",
+                "color": colour,
+                "lw": 1.5,
+                "mutation_scale": 17,
+                "shrinkA": 0,
+                "shrinkB": 0,
+            },
+        )
 
 
 def _crank_circle(ax, ev: Evaluation, points: np.ndarray):
@@ -212,8 +245,12 @@ def _draw_pose(ax, ev: Evaluation, design: int, theta_index: int, s: float, labe
     crank = mech.crank_body
     for n, (body, colour) in enumerate(zip(mech.bodies, body_colours(mech), strict=True)):
         for tri in _triangles(body):
-            artists.append(_moving(ax, patches.Polygon([at[p] for p in tri], closed=True, facecolor=colour,
-                                                       alpha=0.18, lw=0, zorder=2.5)))  # fmt: skip
+            artists.append(
+                _moving(
+                    ax,
+                    patches.Polygon([at[p] for p in tri], closed=True, facecolor=colour, alpha=0.18, lw=0, zorder=2.5),
+                )
+            )
         # the crank on top and thinner: at θ = 0 it often lies along another bar
         width, z = (2.2, 3.4) if n == crank else (3.2, 3.0)
         for p, q in body.bars:
@@ -235,16 +272,21 @@ def _pins(ax, mech, at: dict, s: float) -> list:
         for ring in range(count):
             radius = 0.42 * s * (1.0 + 0.55 * ring)
             face = "white" if ring == 0 else "none"
-            artists.append(_moving(ax, patches.Circle(at[point], radius, facecolor=face, edgecolor="black",
-                                                      lw=1.1, zorder=5 - 0.1 * ring)))  # fmt: skip
+            artists.append(
+                _moving(
+                    ax,
+                    patches.Circle(at[point], radius, facecolor=face, edgecolor="black", lw=1.1, zorder=5 - 0.1 * ring),
+                )
+            )
     return artists
 
 
 def _foot_marker(ax, ev, design, theta_index, at, s) -> list:
     touching = bool(ev.stance[design, theta_index])
     face = STANCE_COLOUR if touching else "white"
-    marker = patches.Circle(at[ev.mechanism.foot_point], 0.6 * s, facecolor=face, edgecolor=STANCE_COLOUR, lw=2,
-                            zorder=5.5)  # fmt: skip
+    marker = patches.Circle(
+        at[ev.mechanism.foot_point], 0.6 * s, facecolor=face, edgecolor=STANCE_COLOUR, lw=2, zorder=5.5
+    )
     return [_moving(ax, marker)]
 
 
@@ -275,9 +317,16 @@ def _labels(ax, mech, at: dict, s: float) -> list:
     for name, p in at.items():
         away = p - centre
         norm = np.hypot(*away)
-        requests.append({"text": name, "xy": p, "direction": away / norm if norm > 0 else np.array([0.7, 0.7]),
-                         "clear_mm": ring.get(name, 0.0), "gap_pt": LABEL_GAP_PT["point"],
-                         "style": {"fontsize": 9, "fontweight": "bold", "zorder": 6}})  # fmt: skip
+        requests.append(
+            {
+                "text": name,
+                "xy": p,
+                "direction": away / norm if norm > 0 else np.array([0.7, 0.7]),
+                "clear_mm": ring.get(name, 0.0),
+                "gap_pt": LABEL_GAP_PT["point"],
+                "style": {"fontsize": 9, "fontweight": "bold", "zorder": 6},
+            }
+        )
     texts = bar_labels(mech)
     for body, colour in zip(mech.bodies, body_colours(mech), strict=True):
         body_centre = np.mean([at[p] for p in body.points], axis=0)
@@ -290,12 +339,20 @@ def _labels(ax, mech, at: dict, s: float) -> list:
             normal = np.array([-along[1], along[0]]) / max(float(np.hypot(*along)), 1e-12)
             if np.dot(normal, mid - body_centre) < 0:  # outside the body, so that no bar is hidden
                 normal = -normal
-            requests.append({"text": text, "xy": mid, "direction": normal, "clear_mm": 0.0,
-                             "gap_pt": LABEL_GAP_PT["link"],
-                             "style": {"fontsize": 8, "fontstyle": "italic", "color": colour, "zorder": 4}})
+            requests.append(
+                {
+                    "text": text,
+                    "xy": mid,
+                    "direction": normal,
+                    "clear_mm": 0.0,
+                    "gap_pt": LABEL_GAP_PT["link"],
+                    "style": {"fontsize": 8, "fontstyle": "italic", "color": colour, "zorder": 4},
+                }
+            )
     segments = [(at[p], at[q]) for body in mech.bodies for p, q in body.bars]
-    symbols = [(at[name][0] - 1.3 * s, at[name][1] - 2.0 * s, at[name][0] + 1.3 * s, at[name][1])
-               for name in mech.ground]  # the ground symbols, below their pivots (see _ground_symbol)
+    symbols = [
+        (at[name][0] - 1.3 * s, at[name][1] - 2.0 * s, at[name][0] + 1.3 * s, at[name][1]) for name in mech.ground
+    ]  # the ground symbols, below their pivots (see _ground_symbol)
     symbols += [(*(at[name] - r), *(at[name] + r)) for name, r in ring.items()]
     return place_labels(ax, requests, segments=segments, symbols=symbols)
 
@@ -405,10 +462,18 @@ def place_labels(ax, requests: list, *, segments=(), symbols=()) -> list:
         centres = anchor + u * (reaches * reach0 + np.abs(u) @ half)[:, None]
         cands = np.hstack([centres - half, centres + half])
         free = ~np.any(_overlaps(cands + pad, placed), axis=1)
-        inside = (cands[:, 0] >= frame.x0) & (cands[:, 1] >= frame.y0) & (cands[:, 2] <= frame.x1) \
+        inside = (
+            (cands[:, 0] >= frame.x0)
+            & (cands[:, 1] >= frame.y0)
+            & (cands[:, 2] <= frame.x1)
             & (cands[:, 3] <= frame.y1)
-        cost = (np.where(inside, 0.0, 1e3) + 6.0 * np.count_nonzero(_overlaps(cands, sym), axis=1)
-                + 3.0 * _crossings(cands, segs) + penalty)  # fmt: skip
+        )
+        cost = (
+            np.where(inside, 0.0, 1e3)
+            + 6.0 * np.count_nonzero(_overlaps(cands, sym), axis=1)
+            + 3.0 * _crossings(cands, segs)
+            + penalty
+        )
         if np.any(free):
             best = int(np.argmin(np.where(free, cost, np.inf)))
             centre, far = centres[best], rank[best] >= 2
@@ -422,10 +487,23 @@ def place_labels(ax, requests: list, *, segments=(), symbols=()) -> list:
             far = True
         leader = None
         if far:  # far from what it names: a thin leader line
-            leader = {"arrowstyle": "-", "lw": 0.6, "color": req["style"].get("color", "0.3"), "shrinkA": 0.0,
-                      "shrinkB": req["clear_mm"] * scale / pt + 1.0}  # fmt: skip
-        ann = ax.annotate(req["text"], req["xy"], xytext=tuple((centre - anchor) / pt), textcoords="offset points",
-                          ha="center", va="center", arrowprops=leader, **req["style"])  # fmt: skip
+            leader = {
+                "arrowstyle": "-",
+                "lw": 0.6,
+                "color": req["style"].get("color", "0.3"),
+                "shrinkA": 0.0,
+                "shrinkB": req["clear_mm"] * scale / pt + 1.0,
+            }
+        ann = ax.annotate(
+            req["text"],
+            req["xy"],
+            xytext=tuple((centre - anchor) / pt),
+            textcoords="offset points",
+            ha="center",
+            va="center",
+            arrowprops=leader,
+            **req["style"],
+        )
         placed = np.vstack([placed, np.hstack([centre - half, centre + half])])
         artists.append(ann)
     return artists
@@ -438,8 +516,16 @@ def _title(ev: Evaluation, design: int, theta_index: int) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ public
-def draw_linkage(evaluation: Evaluation, design: int = 0, theta_index: int = 0, ax=None, *, labels: bool = True,
-                 legend: bool = True, extent: tuple | None = None):  # fmt: skip
+def draw_linkage(
+    evaluation: Evaluation,
+    design: int = 0,
+    theta_index: int = 0,
+    ax=None,
+    *,
+    labels: bool = True,
+    legend: bool = True,
+    extent: tuple | None = None,
+):
     """Draw one design at one crank angle over its whole foot path.
 
     Parameters
@@ -474,8 +560,13 @@ def _draw(ev, design, theta_index, ax, *, labels, legend, extent):
     pose = _draw_pose(ax, ev, design, theta_index, s, labels)
     ax.set_title(_title(ev, design, theta_index), fontsize=10)
     if legend:
-        ax.legend(handles=_legend_handles(ev.mechanism), loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8,
-                  frameon=False)  # fmt: skip
+        ax.legend(
+            handles=_legend_handles(ev.mechanism),
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            fontsize=8,
+            frameon=False,
+        )
     return ax, pose
 
 
@@ -487,8 +578,7 @@ def new_figure(n_panels: int = 1) -> Figure:
     else:
         width = PANEL_SIZE[0] * n_panels + LEGEND_WIDTH
         fig = Figure(figsize=(width, PANEL_SIZE[1]))
-    fig.subplots_adjust(left=0.8 / width, right=1.0 - (LEGEND_WIDTH + 0.1) / width, bottom=0.09, top=0.88,
-                        wspace=0.25)  # fmt: skip
+    fig.subplots_adjust(left=0.8 / width, right=1.0 - (LEGEND_WIDTH + 0.1) / width, bottom=0.09, top=0.88, wspace=0.25)
     return fig
 
 
@@ -503,8 +593,16 @@ def frame_indices(n_theta: int, frames: int) -> np.ndarray:
     return np.round(np.arange(frames) * n_theta / frames).astype(int) % n_theta
 
 
-def animate_linkage(evaluation: Evaluation, path, *, design: int = 0, frames: int = 72, fps: int = 24, dpi: int = 80,
-                    labels: bool = True) -> Path:  # fmt: skip
+def animate_linkage(
+    evaluation: Evaluation,
+    path,
+    *,
+    design: int = 0,
+    frames: int = 72,
+    fps: int = 24,
+    dpi: int = 80,
+    labels: bool = True,
+) -> Path:
     """Write a GIF of one crank revolution, atomically.
 
     Parameters
@@ -530,8 +628,7 @@ def animate_linkage(evaluation: Evaluation, path, *, design: int = 0, frames: in
     _check_int("fps", fps, 1)
     images = render_frames(evaluation, design=design, frames=frames, dpi=dpi, labels=labels)
     buffer = io.BytesIO()
-    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps),
-                   loop=0)  # fmt: skip
+    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
     path = Path(path)
     write_bytes(path, buffer.getvalue())
     return path
@@ -581,8 +678,15 @@ def _check_int(name: str, value, low: int):
         raise InvalidInputError(f"The '{name}' argument must be an integer >= {low}; got {value!r}.")
 
 
-def draw_modes_side_by_side(mechanism, lengths=None, *, modes=None, angle_deg: float = 0.0, labels: bool = True,
-                            settings: Settings | None = None) -> tuple:  # fmt: skip
+def draw_modes_side_by_side(
+    mechanism,
+    lengths=None,
+    *,
+    modes=None,
+    angle_deg: float = 0.0,
+    labels: bool = True,
+    settings: Settings | None = None,
+) -> tuple:
     """Draw one design in several assembly modes side by side, on a common scale.
 
     Parameters
@@ -609,13 +713,13 @@ def draw_modes_side_by_side(mechanism, lengths=None, *, modes=None, angle_deg: f
     for n, mode in enumerate(modes):
         ax = fig.add_subplot(1, len(modes), n + 1)
         if mode in good:
-            draw_linkage(evs[mode], 0, angle_index(evs[mode], angle_deg), ax, labels=labels, legend=False,
-                         extent=extent)  # fmt: skip
+            draw_linkage(
+                evs[mode], 0, angle_index(evs[mode], angle_deg), ax, labels=labels, legend=False, extent=extent
+            )
         else:
             failures[mode] = failure_message(evs[mode])
             _not_assembled_panel(ax, mech, mode, failures[mode])
-    fig.legend(handles=_legend_handles(mech), loc="upper right", fontsize=8, frameon=False,
-               bbox_to_anchor=(1.0, 0.88))  # fmt: skip
+    fig.legend(handles=_legend_handles(mech), loc="upper right", fontsize=8, frameon=False, bbox_to_anchor=(1.0, 0.88))
     return fig, failures
 
 
@@ -625,5 +729,15 @@ def _not_assembled_panel(ax, mech, mode: str, message: str):
     ax.set_title(f"{mech.title}\nmode '{mode}'", fontsize=10)
     detail = message.split(": ", 1)[1] if ": " in message else message  # without the head naming the mode
     wrapped = detail.replace(" fails at", "\nfails at").replace("; ", ";\n")
-    ax.text(0.5, 0.5, "The design does not close\nin this assembly mode:\n\n" + wrapped, ha="center", va="center",
-            fontsize=9, color="0.2", linespacing=1.4, transform=ax.transAxes, wrap=True)  # fmt: skip
+    ax.text(
+        0.5,
+        0.5,
+        "The design does not close\nin this assembly mode:\n\n" + wrapped,
+        ha="center",
+        va="center",
+        fontsize=9,
+        color="0.2",
+        linespacing=1.4,
+        transform=ax.transAxes,
+        wrap=True,
+    )

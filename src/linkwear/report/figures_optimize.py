@@ -113,8 +113,9 @@ def write_figures(result, out_dir) -> dict:
     (150 dpi, reproducible metadata, by :func:`linkwear.report.figures.save_figure`); returns ``{name: path}``."""
     paths = {}
     for name, plot in FIGURES:
-        for path in figures.save_figure(plot(result), Path(out_dir) / name, formats=("png", "pdf"), dpi=150,
-                                        bbox_inches="tight"):  # fmt: skip
+        for path in figures.save_figure(
+            plot(result), Path(out_dir) / name, formats=("png", "pdf"), dpi=150, bbox_inches="tight"
+        ):
             paths[path.name] = path
     return paths
 

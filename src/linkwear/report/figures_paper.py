@@ -116,8 +116,13 @@ def plot_stance(ev, ax=None):
     threshold = y.min() + ev.mechanism.stance_fraction * (y.max() - y.min())
     _shade_stance(ax, ev)
     ax.plot(_deg(ev), y, color="tab:blue", lw=1.5, label="foot height")
-    ax.axhline(threshold, color="tab:red", ls="--", lw=1,
-               label=f"stance threshold (lowest {100 * ev.mechanism.stance_fraction:g} %)")  # fmt: skip
+    ax.axhline(
+        threshold,
+        color="tab:red",
+        ls="--",
+        lw=1,
+        label=f"stance threshold (lowest {100 * ev.mechanism.stance_fraction:g} %)",
+    )
     ax.set(ylabel="y_F [mm]", title=f"stance and swing: duty {ev.duty[0]:.3f}, step {m_to_mm(ev.step[0]):.1f} mm")
     _angle_axis(ax)
     ax.legend(fontsize=7)
@@ -147,9 +152,14 @@ def plot_rotation(ev, ax=None):
     ax.set_yticks(np.arange(len(names)), names, fontsize=7)
     ax.invert_yaxis()
     ax.set(xlabel="relative rotation Δφ per cycle [deg]", title="relative rotation per pin")
-    ax.legend(handles=[Rectangle((0, 0), 1, 1, color="tab:orange", label="slip-dominated"),
-                       Rectangle((0, 0), 1, 1, color="tab:blue", label="load-dominated")],
-              fontsize=7, loc="lower right")  # fmt: skip
+    ax.legend(
+        handles=[
+            Rectangle((0, 0), 1, 1, color="tab:orange", label="slip-dominated"),
+            Rectangle((0, 0), 1, 1, color="tab:blue", label="load-dominated"),
+        ],
+        fontsize=7,
+        loc="lower right",
+    )
     ax.grid(alpha=0.3, axis="x")
     return ax
 
@@ -272,8 +282,13 @@ def plot_pin_wear(designs: dict, ax=None):
     for n, (label, ev) in enumerate(designs.items()):
         w = ev.wear_mean[0]
         offset = (n - (len(evs) - 1) / 2) * width
-        ax.barh(y + offset, 1e15 * w, width, color=DESIGN_COLOURS[n % len(DESIGN_COLOURS)],
-                label=f"{label} (total {1e15 * w.sum():.2f})")  # fmt: skip
+        ax.barh(
+            y + offset,
+            1e15 * w,
+            width,
+            color=DESIGN_COLOURS[n % len(DESIGN_COLOURS)],
+            label=f"{label} (total {1e15 * w.sum():.2f})",
+        )
         if n:
             for p in range(len(names)):
                 ax.text(1e15 * w[p], y[p] + offset, f" {100 * (w[p] / base[p] - 1):+.0f}%", va="center", fontsize=6)
@@ -311,18 +326,22 @@ def figure_torque_check(verifications: dict):
     for ax, (label, result) in zip(axes, verifications.items(), strict=True):
         if not hasattr(result, "torque_exudyn"):
             plot_crank_torque(result, ax)
-            ax.set_title(f"{label}\nExudyn not installed: multipliers vs energy method "
-                         f"{result.energy_check[0]:.1e}", fontsize=9)  # fmt: skip
+            ax.set_title(
+                f"{label}\nExudyn not installed: multipliers vs energy method {result.energy_check[0]:.1e}", fontsize=9
+            )
             continue
         plot_verify_torque(result, ax)
         energy = np.max(np.abs(result.torque_energy - result.torque)) / np.max(np.abs(result.torque))
-        ax.set_title(f"{label}\nExudyn: max |Δ|/peak {result.torque_max_rel_diff:.1e}; energy method {energy:.1e}",
-                     fontsize=9)  # fmt: skip
+        ax.set_title(
+            f"{label}\nExudyn: max |Δ|/peak {result.torque_max_rel_diff:.1e}; energy method {energy:.1e}", fontsize=9
+        )
     first = next(iter(verifications.values()))
     steps = getattr(getattr(first, "grid", None), "steps_per_cycle", None)
     name = first.mechanism if isinstance(first.mechanism, str) else first.mechanism.name
-    fig.suptitle(f"Torque cross-check: {name}, mode '{first.assembly}'"
-                 + (f", {steps} Exudyn steps per revolution" if steps else ""))  # fmt: skip
+    fig.suptitle(
+        f"Torque cross-check: {name}, mode '{first.assembly}'"
+        + (f", {steps} Exudyn steps per revolution" if steps else "")
+    )
     return fig
 
 
@@ -382,7 +401,8 @@ def animate_modes(evs: dict, path, *, frames: int = 72, fps: int = 12, dpi: int 
     palette = images[0].quantize(colors=255, method=Image.Quantize.FASTOCTREE)
     quantized = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
     buffer = io.BytesIO()
-    quantized[0].save(buffer, format="GIF", save_all=True, append_images=quantized[1:], duration=int(1000 / fps),
-                      loop=0)  # fmt: skip
+    quantized[0].save(
+        buffer, format="GIF", save_all=True, append_images=quantized[1:], duration=int(1000 / fps), loop=0
+    )
     write_bytes(path, buffer.getvalue())
     return path

@@ -29,8 +29,11 @@ def plot_envelope(result, ax=None):
             ax.text(w, s, f"{red[i, j]:.0f}", ha="center", va="center", fontsize=7, color="white")
     ax.figure.colorbar(mesh, ax=ax, label="total-wear reduction [%]")
     lo, hi = result.band
-    ax.set(xlabel="stance load [N]", ylabel="crank speed [rev/s]",
-           title=f"wear reduction {100 * lo:.1f}-{100 * hi:.1f} % ({result.wear_form}-force wear)")  # fmt: skip
+    ax.set(
+        xlabel="stance load [N]",
+        ylabel="crank speed [rev/s]",
+        title=f"wear reduction {100 * lo:.1f}-{100 * hi:.1f} % ({result.wear_form}-force wear)",
+    )
     return ax
 
 
@@ -54,8 +57,10 @@ def plot_elasticity(result, ax=None):
     ax.set_yticks(y, [names[i] for i in order])
     ax.invert_yaxis()
     ax.axvline(0.0, color="black", lw=0.8)
-    ax.set(xlabel=r"elasticity $\mathrm{d}\ln W / \mathrm{d}\ln L$ [-]",
-           title=f"local elasticity of total wear (central differences, ±{100 * result.step:g} %)")  # fmt: skip
+    ax.set(
+        xlabel=r"elasticity $\mathrm{d}\ln W / \mathrm{d}\ln L$ [-]",
+        title=f"local elasticity of total wear (central differences, ±{100 * result.step:g} %)",
+    )
     return ax
 
 
@@ -111,7 +116,11 @@ def plot_tolerance(result, fig=None):
     right.bar(x - 0.2, 100 * result.assembles.mean(axis=1), 0.4, color="lightgrey", label="assemble")
     right.bar(x + 0.2, 100 * result.feasible.mean(axis=1), 0.4, color="tab:blue", label="assemble + gait")
     right.set_xticks(x, labels)
-    right.set(xlabel="σ (per link, fraction of nominal)", ylabel="builds [%]", ylim=(0, 105),
-              title=f"feasible fraction (gait floor {result.floor:g} x baseline)")  # fmt: skip
+    right.set(
+        xlabel="σ (per link, fraction of nominal)",
+        ylabel="builds [%]",
+        ylim=(0, 105),
+        title=f"feasible fraction (gait floor {result.floor:g} x baseline)",
+    )
     right.legend(fontsize=8, loc="lower center")
     return fig

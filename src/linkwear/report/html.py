@@ -82,22 +82,30 @@ def _run_section(summary: dict) -> str:
         ("settings", "quick (small settings for a first look)" if summary["quick"] else "the paper's full settings"),
         ("executor", f"{ex['backend']}, {ex['workers']} worker(s), chunk size {ex['chunk_size']}"),
         ("compute time of all stages", f"{t['compute_s']:.1f} s"),
-        ("wall time of this invocation", f"{t['this_invocation_wall_s']:.1f} s"
-         + (" (resumed: earlier stages reused)" if t["resumed"] else "")),
+        (
+            "wall time of this invocation",
+            f"{t['this_invocation_wall_s']:.1f} s" + (" (resumed: earlier stages reused)" if t["resumed"] else ""),
+        ),
         ("finished at", t["finished_at"]),
         ("base seed", summary["seeds"]["base"]),
-    ]  # fmt: skip
+    ]
     seeds = []
     for mode in summary["modes"]:
         s = summary["seeds"][mode]
         seeds.append((f"{mode}: optimisation", f"runs {s['optimize']['runs']}, random {s['optimize']['random']}"))
-        seeds += [(f"{mode}: Sobol ({p})", f"sample {v['sample_seed']}, analyse {v['analyze_seed']}")
-                  for p, v in s["sobol"].items()]  # fmt: skip
+        seeds += [
+            (f"{mode}: Sobol ({p})", f"sample {v['sample_seed']}, analyse {v['analyze_seed']}")
+            for p, v in s["sobol"].items()
+        ]
         seeds += [(f"{mode}: tolerance ({k})", f"levels {v['level_seeds']}") for k, v in s["tolerance"].items()]
     return (
-        "<h2 id='run'>Settings, seeds and versions</h2><div class='pair'><div>" + _kv_table(run, "run")
-        + _kv_table(seeds, "seeds") + _kv_table(versions, "versions") + "</div><div>"
-        + _kv_table(settings, "recipe settings") + "</div></div>"
+        "<h2 id='run'>Settings, seeds and versions</h2><div class='pair'><div>"
+        + _kv_table(run, "run")
+        + _kv_table(seeds, "seeds")
+        + _kv_table(versions, "versions")
+        + "</div><div>"
+        + _kv_table(settings, "recipe settings")
+        + "</div></div>"
     )
 
 
@@ -114,8 +122,10 @@ def _claim_row(e: dict) -> str:
     pd = e.get("paper_design")
     pd_cells = "<td></td><td></td>"
     if pd:
-        pd_cells = (f"<td class='num'>{_esc(value_text(pd['linkwear'], spec))}</td>"
-                    f"<td class='{VERDICT_CLASS[pd['verdict']]}'>{_esc(pd['verdict'])}</td>")  # fmt: skip
+        pd_cells = (
+            f"<td class='num'>{_esc(value_text(pd['linkwear'], spec))}</td>"
+            f"<td class='{VERDICT_CLASS[pd['verdict']]}'>{_esc(pd['verdict'])}</td>"
+        )
     unit = "" if e["unit"] == "-" else f" <span class='small'>[{_esc(e['unit'])}]</span>"
     return (
         f"<tr><td>{_esc(e['claim'])}{unit}<div class='small'>{_esc(e['source'])}</div>{note}{problem}</td>"
@@ -128,9 +138,11 @@ def _claim_row(e: dict) -> str:
 
 
 def _claims_section(summary: dict) -> str:
-    head = ("<tr><th>claim (where in the paper)</th><th>paper</th><th>linkwear</th><th>difference</th><th>verdict</th>"
-            "<th>paper's lengths, evaluated by linkwear</th><th>verdict</th><th>physical leg (strandbeest mode)</th>"
-            "</tr>")  # fmt: skip
+    head = (
+        "<tr><th>claim (where in the paper)</th><th>paper</th><th>linkwear</th><th>difference</th><th>verdict</th>"
+        "<th>paper's lengths, evaluated by linkwear</th><th>verdict</th><th>physical leg (strandbeest mode)</th>"
+        "</tr>"
+    )
     rows = "".join(_claim_row(e) for e in summary["claims"])
     intro = (
         "<p>Each number the paper states, beside linkwear's value in the paper's assembly mode. For the optimised "
@@ -140,9 +152,11 @@ def _claims_section(summary: dict) -> str:
         "(about the paper's printed precision), <i>close</i> within a wider band, <i>not reproduced</i> (the gap "
         "is the difference), <i>paper is wrong</i> where the model specification documents a problem in the claim. "
         "The last column is the same quantity for the physical leg, about which the paper makes no claim.</p>"
-    )  # fmt: skip
-    return (f"<h2 id='claims'>Paper vs linkwear, claim by claim</h2>{intro}{_counts(summary)}<div class='scroll'>"
-            f"<table><thead>{head}</thead><tbody>{rows}</tbody></table></div>")  # fmt: skip
+    )
+    return (
+        f"<h2 id='claims'>Paper vs linkwear, claim by claim</h2>{intro}{_counts(summary)}<div class='scroll'>"
+        f"<table><thead>{head}</thead><tbody>{rows}</tbody></table></div>"
+    )
 
 
 def _modes_table(findings: dict) -> str:
@@ -159,14 +173,18 @@ def _modes_table(findings: dict) -> str:
         ("the paper's optimised lengths assemble", lambda m: "yes" if m["paper_design_assembles"] else "no"),
     )
     head = "<tr><th></th>" + "".join(f"<th>mode '{_esc(m)}'</th>" for m in modes) + "</tr>"
-    body = "".join(f"<tr><th>{_esc(k)}</th>" + "".join(f"<td class='num'>{_esc(f(v))}</td>" for v in modes.values())
-                   + "</tr>" for k, f in keys)  # fmt: skip
+    body = "".join(
+        f"<tr><th>{_esc(k)}</th>" + "".join(f"<td class='num'>{_esc(f(v))}</td>" for v in modes.values()) + "</tr>"
+        for k, f in keys
+    )
     return f"<table><caption>Jansen's holy numbers in both assembly modes</caption>{head}{body}</table>"
 
 
 def _modes_section(summary: dict, out: Path, mode_figures, gif: str) -> str:
-    text = ("<p>The same link lengths close in several ways (each circle intersection has two branches): the "
-            "assembly modes. Jansen's holy numbers in each mode:</p>")  # fmt: skip
+    text = (
+        "<p>The same link lengths close in several ways (each circle intersection has two branches): the "
+        "assembly modes. Jansen's holy numbers in each mode:</p>"
+    )
     figs = "".join(_figure(out / "figures" / f"{stem}.png", caption) for stem, caption in mode_figures)
     figs += _figure(out / "figures" / gif, "One crank revolution of Jansen's holy numbers in both assembly modes")
     return f"<h3 id='modes'>The two assembly modes</h3>{text}{_modes_table(summary['findings'])}{figs}"
@@ -180,11 +198,12 @@ def _physical_section(summary: dict) -> str:
         f"<td class='num'>{_esc(value_text(e['linkwear'], e['format']))}</td>"
         f"<td class='num'>{_esc(value_text(e['strandbeest']['linkwear'], e['format']))}</td></tr>"
         for e in claims
-    )  # fmt: skip
-    table = ("<table><caption>The paper's headline claims, in both legs</caption><tr><th>claim</th><th>paper</th>"
-             f"<th>linkwear, paper's mode</th><th>linkwear, physical leg</th></tr>{rows}</table>")  # fmt: skip
-    return (f"<h3 id='physical'>What the physical Strandbeest leg does</h3><ul class='findings'>{items}</ul>"
-            f"{table}")  # fmt: skip
+    )
+    table = (
+        "<table><caption>The paper's headline claims, in both legs</caption><tr><th>claim</th><th>paper</th>"
+        f"<th>linkwear, paper's mode</th><th>linkwear, physical leg</th></tr>{rows}</table>"
+    )
+    return f"<h3 id='physical'>What the physical Strandbeest leg does</h3><ul class='findings'>{items}</ul>{table}"
 
 
 def _findings_section(summary: dict, out: Path, mode_figures, gif: str) -> str:
@@ -202,9 +221,26 @@ def _findings_section(summary: dict, out: Path, mode_figures, gif: str) -> str:
     )
 
 
-_HEADLINE = ("jansen_duty", "jansen_step", "jansen_wear_total", "crank_share", "dominated", "front_size", "r_wear",
-             "r_flat", "r_vrip", "r_step", "r_clear", "r_link", "r_envelope", "tol_feasible_1", "tol_mean_1",
-             "sobol_top", "elasticity_reducing", "k_assembly")  # fmt: skip
+_HEADLINE = (
+    "jansen_duty",
+    "jansen_step",
+    "jansen_wear_total",
+    "crank_share",
+    "dominated",
+    "front_size",
+    "r_wear",
+    "r_flat",
+    "r_vrip",
+    "r_step",
+    "r_clear",
+    "r_link",
+    "r_envelope",
+    "tol_feasible_1",
+    "tol_mean_1",
+    "sobol_top",
+    "elasticity_reducing",
+    "k_assembly",
+)
 
 
 def _figure(path: Path, caption: str) -> str:
@@ -214,32 +250,49 @@ def _figure(path: Path, caption: str) -> str:
 
 
 def _figures_section(out: Path, figures, modes) -> str:
-    parts = ["<h2 id='figures'>Figures</h2><p>Every figure of the paper, in both assembly modes; each is also in "
-             "<code>figures/</code> as PNG and PDF.</p>"]  # fmt: skip
+    parts = [
+        "<h2 id='figures'>Figures</h2><p>Every figure of the paper, in both assembly modes; each is also in "
+        "<code>figures/</code> as PNG and PDF.</p>"
+    ]
     for stem, caption, label in figures:
-        parts.append(f"<h3 id='fig-{_esc(stem)}'>{_esc(caption.split(':')[0])} <span class='small'>(the paper's "
-                     f"{_esc(label)})</span></h3>")  # fmt: skip
+        parts.append(
+            f"<h3 id='fig-{_esc(stem)}'>{_esc(caption.split(':')[0])} <span class='small'>(the paper's "
+            f"{_esc(label)})</span></h3>"
+        )
         for mode in modes:
-            parts.append(_figure(out / "figures" / f"{stem}-{mode}.png", f"{caption} — {MODE_TITLES.get(mode, mode)} "
-                                 f"(figures/{stem}-{mode}.png, .pdf)"))  # fmt: skip
+            parts.append(
+                _figure(
+                    out / "figures" / f"{stem}-{mode}.png",
+                    f"{caption} — {MODE_TITLES.get(mode, mode)} (figures/{stem}-{mode}.png, .pdf)",
+                )
+            )
     return "".join(parts)
 
 
 def _tables_section(tables: list) -> str:
-    parts = ["<h2 id='tables'>Tables</h2><p>Every table of the paper, with the paper's values and the difference "
-             "beside linkwear's; each is also in <code>tables/</code> as CSV, Markdown and LaTeX (booktabs).</p>"]
+    parts = [
+        "<h2 id='tables'>Tables</h2><p>Every table of the paper, with the paper's values and the difference "
+        "beside linkwear's; each is also in <code>tables/</code> as CSV, Markdown and LaTeX (booktabs).</p>"
+    ]
     for table in tables:
         links = " ".join(f"<a href='tables/{_esc(table.name)}.{ext}'>{ext}</a>" for ext in ("csv", "md", "tex"))
-        parts.append(f"<div class='scroll'>{to_html(table, classes=VERDICT_CLASS)}</div><p class='small'>files: "
-                     f"{links}</p>")  # fmt: skip
+        parts.append(
+            f"<div class='scroll'>{to_html(table, classes=VERDICT_CLASS)}</div><p class='small'>files: {links}</p>"
+        )
     return "".join(parts)
 
 
 def _contents(figures) -> str:
-    items = [("findings", "Findings"), ("wrong", "What the paper gets wrong"),
-             ("physical", "What the physical Strandbeest leg does"), ("modes", "The two assembly modes"),
-             ("claims", "Paper vs linkwear, claim by claim"), ("run", "Settings, seeds and versions"),
-             ("figures", "Figures"), ("tables", "Tables")]  # fmt: skip
+    items = [
+        ("findings", "Findings"),
+        ("wrong", "What the paper gets wrong"),
+        ("physical", "What the physical Strandbeest leg does"),
+        ("modes", "The two assembly modes"),
+        ("claims", "Paper vs linkwear, claim by claim"),
+        ("run", "Settings, seeds and versions"),
+        ("figures", "Figures"),
+        ("tables", "Tables"),
+    ]
     return "<nav><ul>" + "".join(f"<li><a href='#{a}'>{_esc(t)}</a></li>" for a, t in items) + "</ul></nav>"
 
 
@@ -259,23 +312,36 @@ def render_report(summary: dict, tables: list, out, *, figures, mode_figures, gi
     """
     out = Path(out)
     counts = summary["verdict_counts"]
-    lead = (f"<p>Every figure and table of J. Wang's <i>Durability-Aware Multi-Objective Optimization of the Jansen "
-            f"Linkage</i>, regenerated from scratch by linkwear {_esc(summary['linkwear_version'])}, beside the "
-            f"paper's own numbers: of {len(summary['claims'])} claims, {counts['reproduced']} reproduced, "
-            f"{counts['close']} close, {counts['not reproduced']} not reproduced, and {counts['paper is wrong']} "
-            "where the paper is wrong.</p>")  # fmt: skip
+    lead = (
+        f"<p>Every figure and table of J. Wang's <i>Durability-Aware Multi-Objective Optimization of the Jansen "
+        f"Linkage</i>, regenerated from scratch by linkwear {_esc(summary['linkwear_version'])}, beside the "
+        f"paper's own numbers: of {len(summary['claims'])} claims, {counts['reproduced']} reproduced, "
+        f"{counts['close']} close, {counts['not reproduced']} not reproduced, and {counts['paper is wrong']} "
+        "where the paper is wrong.</p>"
+    )
     if summary["quick"]:
-        lead += ("<p class='notice'><b>Quick settings</b> (coarse crank-angle grid, tiny optimisation and samples): "
-                 "a first look at every output, not a reproduction. Run <code>linkwear reproduce</code> without "
-                 "<code>--quick</code> for the paper's settings.</p>")  # fmt: skip
-    body = [f"<h1>{_esc(summary['title'])}</h1>", lead, _contents(figures),
-            _findings_section(summary, out, mode_figures, gif), _claims_section(summary), _run_section(summary),
-            _figures_section(out, figures, modes), _tables_section(tables)]  # fmt: skip
-    return (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><meta name='viewport' "
-            f"content='width=device-width, initial-scale=1'><title>{_esc(summary['title'])}</title>"
-            f"<style>{CSS}</style></head><body>{''.join(body)}<footer class='small'><p>Generated by "
-            f"<code>linkwear reproduce</code>; summary.json holds the same comparisons in machine-readable form."
-            f"</p></footer></body></html>\n")  # fmt: skip
+        lead += (
+            "<p class='notice'><b>Quick settings</b> (coarse crank-angle grid, tiny optimisation and samples): "
+            "a first look at every output, not a reproduction. Run <code>linkwear reproduce</code> without "
+            "<code>--quick</code> for the paper's settings.</p>"
+        )
+    body = [
+        f"<h1>{_esc(summary['title'])}</h1>",
+        lead,
+        _contents(figures),
+        _findings_section(summary, out, mode_figures, gif),
+        _claims_section(summary),
+        _run_section(summary),
+        _figures_section(out, figures, modes),
+        _tables_section(tables),
+    ]
+    return (
+        f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><meta name='viewport' "
+        f"content='width=device-width, initial-scale=1'><title>{_esc(summary['title'])}</title>"
+        f"<style>{CSS}</style></head><body>{''.join(body)}<footer class='small'><p>Generated by "
+        f"<code>linkwear reproduce</code>; summary.json holds the same comparisons in machine-readable form."
+        f"</p></footer></body></html>\n"
+    )
 
 
 def write_report(path, summary: dict, tables: list, out, **kwargs) -> Path:

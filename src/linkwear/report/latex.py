@@ -17,10 +17,27 @@ from pathlib import Path
 from ..files import write_text
 
 _LATEX_SPECIAL = {
-    "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{", "}": r"\}",
-    "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "±": r"$\pm$", "≤": r"$\le$", "≥": r"$\ge$",
-    "σ": r"$\sigma$", "Δ": r"$\Delta$", "×": r"$\times$", "−": "-", "–": "--", "θ": r"$\theta$", "η": r"$\eta$",
-}  # fmt: skip
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "±": r"$\pm$",
+    "≤": r"$\le$",
+    "≥": r"$\ge$",
+    "σ": r"$\sigma$",
+    "Δ": r"$\Delta$",
+    "×": r"$\times$",
+    "−": "-",
+    "–": "--",
+    "θ": r"$\theta$",
+    "η": r"$\eta$",
+}
 
 
 @dataclass(frozen=True)
@@ -95,8 +112,12 @@ def to_markdown(table: Table) -> str:
     """A GitHub-flavoured Markdown table with the title as a bold line above and the notes below."""
     cells = [[_md_escape(table.cell(r, c)) for c in range(len(table.columns))] for r in range(len(table.rows))]
     align = ["---"] + ["---:" if _numeric_column(table, c) else "---" for c in range(1, len(table.columns))]
-    lines = [f"**{table.title}**", "", "| " + " | ".join(_md_escape(h) for h in table.columns) + " |",
-             "|" + "|".join(align) + "|"]  # fmt: skip
+    lines = [
+        f"**{table.title}**",
+        "",
+        "| " + " | ".join(_md_escape(h) for h in table.columns) + " |",
+        "|" + "|".join(align) + "|",
+    ]
     lines += ["| " + " | ".join(row) + " |" for row in cells]
     lines += [""] + [f"{note}" for note in table.notes] if table.notes else []
     return "\n".join(lines) + "\n"
@@ -151,8 +172,10 @@ def to_html(table: Table, *, classes: dict | None = None) -> str:
             cells.append(f"<td{attr}>{html.escape(text)}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     notes = "".join(f"<p class='note'>{html.escape(n)}</p>" for n in table.notes)
-    return (f"<table id='{html.escape(table.name)}'><caption>{html.escape(table.title)}</caption><thead><tr>{head}"
-            f"</tr></thead><tbody>{''.join(body)}</tbody></table>{notes}")  # fmt: skip
+    return (
+        f"<table id='{html.escape(table.name)}'><caption>{html.escape(table.title)}</caption><thead><tr>{head}"
+        f"</tr></thead><tbody>{''.join(body)}</tbody></table>{notes}"
+    )
 
 
 def write_table(table: Table, directory) -> dict:

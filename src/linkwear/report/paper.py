@@ -31,37 +31,71 @@ from .figures import new_figure, save_figure
 
 # ---------------------------------------------------------------------------------------- figure stages
 FIGURES = (
-    ("schematic", "Schematic of the Jansen leg: link names a-m, joints J1-J5, foot F, ground pivots O and G, "
-     "crank circle", "fig:schematic"),
-    ("kinematics", "Kinematics: poses and foot path; stance and swing; foot velocity; relative rotation per pin",
-     "fig:kin"),
-    ("dynamics", "Dynamics: pin forces (stance shaded, five highest peaks highlighted); crank torque; force "
-     "ranking; wear distribution", "fig:dyn"),
-    ("pareto", "Merged Pareto front (blue), per-seed fronts (grey), random search, the representative ringed, "
-     "Jansen at (1, 1)", "fig:pareto"),
+    (
+        "schematic",
+        "Schematic of the Jansen leg: link names a-m, joints J1-J5, foot F, ground pivots O and G, crank circle",
+        "fig:schematic",
+    ),
+    (
+        "kinematics",
+        "Kinematics: poses and foot path; stance and swing; foot velocity; relative rotation per pin",
+        "fig:kin",
+    ),
+    (
+        "dynamics",
+        "Dynamics: pin forces (stance shaded, five highest peaks highlighted); crank torque; force "
+        "ranking; wear distribution",
+        "fig:dyn",
+    ),
+    (
+        "pareto",
+        "Merged Pareto front (blue), per-seed fronts (grey), random search, the representative ringed, "
+        "Jansen at (1, 1)",
+        "fig:pareto",
+    ),
     ("comparison", "Optimised vs Jansen: foot paths with linkages (left), per-pin wear (right)", "fig:cmp"),
-    ("sensitivity", "Sensitivity: wear reduction over crank speed x stance load (left); elasticity of total wear "
-     "to each link at Jansen (right)", "fig:sens"),
-    ("sobol", "Sobol indices about Jansen: the wear over the largest box where every design assembles (left) and "
-     "the assembly indicator over the paper's ±10 % box (right)", "fig:sobol"),
-    ("tolerance", "Tolerance Monte Carlo: wear reduction of the feasible builds (left), feasible fraction (right)",
-     "fig:tol"),
-    ("torque-check", "Torque cross-check: multipliers vs the energy method vs Exudyn, one panel per design",
-     "fig:verify"),
-    ("convergence", "NSGA-II convergence: hypervolume against evaluations per seed, random search dashed",
-     "fig:conv"),
-)  # fmt: skip
+    (
+        "sensitivity",
+        "Sensitivity: wear reduction over crank speed x stance load (left); elasticity of total wear "
+        "to each link at Jansen (right)",
+        "fig:sens",
+    ),
+    (
+        "sobol",
+        "Sobol indices about Jansen: the wear over the largest box where every design assembles (left) and "
+        "the assembly indicator over the paper's ±10 % box (right)",
+        "fig:sobol",
+    ),
+    (
+        "tolerance",
+        "Tolerance Monte Carlo: wear reduction of the feasible builds (left), feasible fraction (right)",
+        "fig:tol",
+    ),
+    (
+        "torque-check",
+        "Torque cross-check: multipliers vs the energy method vs Exudyn, one panel per design",
+        "fig:verify",
+    ),
+    ("convergence", "NSGA-II convergence: hypervolume against evaluations per seed, random search dashed", "fig:conv"),
+)
 """(stem, caption, the paper's figure label): one figure per mode each, ``figures/<stem>-<mode>.png/.pdf``."""
 
 MODE_FIGURES = (
-    ("assembly-modes", "Jansen's holy numbers in both assembly modes at θ = 0: the paper's mode (left) and the "
-     "physical Strandbeest leg (right)"),
-    ("assembly-modes-paper-design", "The paper's optimised lengths in both assembly modes: they do not assemble "
-     "as a physical leg"),
-)  # fmt: skip
+    (
+        "assembly-modes",
+        "Jansen's holy numbers in both assembly modes at θ = 0: the paper's mode (left) and the "
+        "physical Strandbeest leg (right)",
+    ),
+    (
+        "assembly-modes-paper-design",
+        "The paper's optimised lengths in both assembly modes: they do not assemble as a physical leg",
+    ),
+)
 GIF = "modes.gif"
-_MODE_FIGURE_DESIGNS = {"assembly-modes": "Jansen's holy numbers",
-                        "assembly-modes-paper-design": "the paper's optimised lengths"}  # fmt: skip
+_MODE_FIGURE_DESIGNS = {
+    "assembly-modes": "Jansen's holy numbers",
+    "assembly-modes-paper-design": "the paper's optimised lengths",
+}
 
 
 def _figures_dir(ctx: Context) -> Path:
@@ -92,12 +126,20 @@ def _stage_figures(ctx: Context, mode: str) -> list:
     envelopes = ctx.objects(f"envelope-{mode}")
     envelope = envelopes.get("representative") or envelopes.get("paper_design")
     elasticity = ctx.objects(f"elasticity-{mode}")
-    fig = fp.figure_sensitivity(envelope, elasticity) if envelope is not None else _note_figure(
-        "no optimised design to compare: the front has no design with f1 <= 1", fs.plot_elasticity, elasticity)
+    fig = (
+        fp.figure_sensitivity(envelope, elasticity)
+        if envelope is not None
+        else _note_figure(
+            "no optimised design to compare: the front has no design with f1 <= 1", fs.plot_elasticity, elasticity
+        )
+    )
     paths += _save(ctx, fig, f"sensitivity-{mode}")
     sobol = ctx.objects(f"sobol-{mode}")
-    paths += _save(ctx, fp.figure_sobol({"wear (shrink policy)": sobol["shrink"],
-                                         "assembly indicator": sobol["indicator"]}), f"sobol-{mode}")  # fmt: skip
+    paths += _save(
+        ctx,
+        fp.figure_sobol({"wear (shrink policy)": sobol["shrink"], "assembly indicator": sobol["indicator"]}),
+        f"sobol-{mode}",
+    )
     tolerances = ctx.objects(f"tolerance-{mode}")
     toler = tolerances.get("representative") or tolerances.get("paper_design")
     fig = fs.plot_tolerance(toler) if toler is not None else _note_figure("no optimised design to tolerance")
@@ -138,12 +180,15 @@ def _stage_figures_modes(ctx: Context, mode=None) -> list:
     for (stem, _), lengths in zip(MODE_FIGURES, (study.jansen_lengths(mech), study.paper_lengths(mech)), strict=True):
         fig, failures = drawing.draw_modes_side_by_side(mech, lengths, modes=MODES, settings=settings)
         for mode_name, message in failures.items():  # a finding, drawn as a note in its panel
-            ctx.log(f"note: {_MODE_FIGURE_DESIGNS[stem]} do not assemble in mode {mode_name!r}, as its panel in "
-                    f"{stem}.png says: {failure_detail(message)}")  # fmt: skip
+            ctx.log(
+                f"note: {_MODE_FIGURE_DESIGNS[stem]} do not assemble in mode {mode_name!r}, as its panel in "
+                f"{stem}.png says: {failure_detail(message)}"
+            )
         paths += _save(ctx, fig, stem)
     evs = {f"mode '{m}'": evaluate(mech, study.jansen_lengths(mech), assembly=m, settings=settings) for m in MODES}
-    paths.append(Path(animate_modes(evs, _figures_dir(ctx) / GIF, frames=ctx.config.gif_frames,
-                                    dpi=ctx.config.gif_dpi)))  # fmt: skip
+    paths.append(
+        Path(animate_modes(evs, _figures_dir(ctx) / GIF, frames=ctx.config.gif_frames, dpi=ctx.config.gif_dpi))
+    )
     return paths
 
 
@@ -171,8 +216,16 @@ def _stage_report(ctx: Context, mode=None) -> list:
     path = ctx.out / "summary.json"
     write_json(path, summary)
     tables = paper_tables(results, ctx.config.record(), summary["claims"])
-    report = write_report(ctx.out / "report.html", summary, tables, ctx.out,
-                          figures=FIGURES, mode_figures=MODE_FIGURES, gif=GIF, modes=MODES)  # fmt: skip
+    report = write_report(
+        ctx.out / "report.html",
+        summary,
+        tables,
+        ctx.out,
+        figures=FIGURES,
+        mode_figures=MODE_FIGURES,
+        gif=GIF,
+        modes=MODES,
+    )
     return [path, Path(report)]
 
 
@@ -191,8 +244,9 @@ def recipe(config: RecipeConfig) -> list:
     return out
 
 
-def reproduce(out, *, config: RecipeConfig | None = None, executor: Executor | None = None, resume: bool = False,
-              stream=None) -> dict:  # fmt: skip
+def reproduce(
+    out, *, config: RecipeConfig | None = None, executor: Executor | None = None, resume: bool = False, stream=None
+) -> dict:
     """Run the whole recipe into ``out``; returns the summary (also ``out/summary.json``).
 
     Parameters
@@ -205,11 +259,23 @@ def reproduce(out, *, config: RecipeConfig | None = None, executor: Executor | N
     """
     out = Path(out)
     config = config or RecipeConfig()
-    ctx = Context(out=out, config=config, executor=executor or Executor(), resume=resume, log=None,
-                  draw={"optimize": figures_optimize.write_figures})  # fmt: skip
+    ctx = Context(
+        out=out,
+        config=config,
+        executor=executor or Executor(),
+        resume=resume,
+        log=None,
+        draw={"optimize": figures_optimize.write_figures},
+    )
     processes = stage_processes(ctx.executor)
-    stages.run_stages(ctx, recipe(config), study.fingerprint(), stream, processes=processes,
-                      before=(lambda: study.warm_kernels(config)) if processes > 1 else None)  # fmt: skip
+    stages.run_stages(
+        ctx,
+        recipe(config),
+        study.fingerprint(),
+        stream,
+        processes=processes,
+        before=(lambda: study.warm_kernels(config)) if processes > 1 else None,
+    )
     return _read_summary(out / "summary.json")
 
 
@@ -223,8 +289,9 @@ def stage_processes(executor) -> int:
     depend on it (each stage reads its inputs from files)."""
     chosen = os.environ.get(STAGE_PROCESSES_ENV, "").strip()
     if chosen:
-        return validate.integer(STAGE_PROCESSES_ENV, int(chosen) if chosen.isdigit() else chosen, low=1, high=64,
-                                kind="variable")  # fmt: skip
+        return validate.integer(
+            STAGE_PROCESSES_ENV, int(chosen) if chosen.isdigit() else chosen, low=1, high=64, kind="variable"
+        )
     return min(2, os.cpu_count() or 1) if executor.backend == "serial" else 1
 
 
@@ -289,5 +356,10 @@ def _file_list(ctx: Context) -> dict:
     figures = [f"figures/{stem}-{mode}.{ext}" for stem, _, _ in FIGURES for mode in MODES for ext in ("png", "pdf")]
     figures += [f"figures/{stem}.{ext}" for stem, _ in MODE_FIGURES for ext in ("png", "pdf")]
     tables = sorted(str(p.relative_to(ctx.out)) for p in (ctx.out / "tables").glob("*.*"))
-    return {"figures": figures, "animation": f"figures/{GIF}", "tables": tables, "report": "report.html",
-            "summary": "summary.json"}  # fmt: skip
+    return {
+        "figures": figures,
+        "animation": f"figures/{GIF}",
+        "tables": tables,
+        "report": "report.html",
+        "summary": "summary.json",
+    }

@@ -38,20 +38,37 @@ def evaluation_text(record: dict) -> str:
         return "\n".join(out)
     if record.get("singular"):
         out += [f"SINGULAR: {record['singular_reason']}.", ""]
-    out += ["Gait", _gait_table(record), "", f"Pins (wear per cycle, {Q('wear_mean').display_unit})",
-            _pin_table(record), "", _torque_line(record), "", "Checks", _check_table(record)]  # fmt: skip
+    out += [
+        "Gait",
+        _gait_table(record),
+        "",
+        f"Pins (wear per cycle, {Q('wear_mean').display_unit})",
+        _pin_table(record),
+        "",
+        _torque_line(record),
+        "",
+        "Checks",
+        _check_table(record),
+    ]
     return "\n".join(out)
 
 
 Q = quantities.quantity
 
 _GAIT_ROWS = ("duty", "step", "clearance", "flatness", "ripple", "transmission_angle_min", "transmission_ok")
-_PIN_COLUMNS = ("rotation", "slip_dominated", "mean_force", "peak_force", "wear_mean", "wear_exact", "pv_peak",
-                "pv_mean")  # fmt: skip
+_PIN_COLUMNS = (
+    "rotation",
+    "slip_dominated",
+    "mean_force",
+    "peak_force",
+    "wear_mean",
+    "wear_exact",
+    "pv_peak",
+    "pv_mean",
+)
 _PIN_TOTALS = {"wear_mean": "wear_total_mean", "wear_exact": "wear_total_exact"}
 """The per-pin columns whose total row is a per-design quantity."""
-_CHECK_ROWS = ("energy_check", "power_residual", "crank_torque_integral", "newton_euler_residual", "cond_max",
-               "n_ill")  # fmt: skip
+_CHECK_ROWS = ("energy_check", "power_residual", "crank_torque_integral", "newton_euler_residual", "cond_max", "n_ill")
 """The rows of the tables of ``linkwear evaluate``, by quantity: labels, units and formats come from the table of
 quantities (:mod:`linkwear.quantities`)."""
 
@@ -68,14 +85,17 @@ def _shown(name: str, value, reason: str | None = None) -> str:
 
 def _gait_table(record: dict) -> str:
     shown = [n for n in _GAIT_ROWS if _optional(record, n) is not None or n in _GAIT_ROWS[:5]]  # older records
-    rows = [[Q(n).label, _shown(n, quantities.record_value(record, n)), "" if Q(n).kind == "bool" else
-             Q(n).display_unit] for n in shown]  # fmt: skip
+    rows = [
+        [Q(n).label, _shown(n, quantities.record_value(record, n)), "" if Q(n).kind == "bool" else Q(n).display_unit]
+        for n in shown
+    ]
     table = text_table(["metric", "value", "unit"], rows, align="lrl")
     steps = record.get(Q("transmission_angle_min_steps").contracts["evaluate_json"])
     if steps:
         q = Q("transmission_angle_min_steps")
         table += f"\n{q.label} per step [{q.display_unit}]: " + "  ".join(
-            f"{p} {_shown(q.name, v)}" for p, v in steps.items())  # fmt: skip
+            f"{p} {_shown(q.name, v)}" for p, v in steps.items()
+        )
     return table
 
 
@@ -85,8 +105,10 @@ def _pin_table(record: dict) -> str:
     headers = ["pin"] + [Q(n).label if Q(n).display_unit == unit_in_title else Q(n).header() for n in columns]
     values = {n: quantities.pin_values(record, n) for n in columns}
     rows = [[p["name"]] + [_shown(n, values[n][k]) for n in columns] for k, p in enumerate(record["pins"])]
-    total = [_shown(_PIN_TOTALS[n], quantities.record_value(record, _PIN_TOTALS[n])) if n in _PIN_TOTALS else ""
-             for n in columns]  # fmt: skip
+    total = [
+        _shown(_PIN_TOTALS[n], quantities.record_value(record, _PIN_TOTALS[n])) if n in _PIN_TOTALS else ""
+        for n in columns
+    ]
     return text_table(headers, rows + [["total"] + total], align="lrl" + "r" * (len(columns) - 2))
 
 
@@ -103,14 +125,21 @@ def _torque_line(record: dict) -> str:
     value |= {n: _optional(record, n) for n in ("crank_torque_max", "crank_torque_min")}
     peak, top, bottom = (_shown(n, value[n]) for n in ("crank_torque_peak", "crank_torque_max", "crank_torque_min"))
     unit = Q("crank_torque_peak").display_unit
-    return (f"{Q('crank_torque_peak').label} {peak} {unit} ({Q('crank_torque_max').label} {top}, "
-            f"{Q('crank_torque_min').label} {bottom} {unit}); {Q('crank_share').label} "
-            f"{100 * value['crank_share']:.1f} %")  # fmt: skip
+    return (
+        f"{Q('crank_torque_peak').label} {peak} {unit} ({Q('crank_torque_max').label} {top}, "
+        f"{Q('crank_torque_min').label} {bottom} {unit}); {Q('crank_share').label} "
+        f"{100 * value['crank_share']:.1f} %"
+    )
 
 
 def _check_table(record: dict) -> str:
-    rows = [[Q(n).header(), _shown(n, quantities.record_value(record, n), _missing(record, Q(n).contracts[
-        "evaluate_json"]))] for n in _CHECK_ROWS]  # fmt: skip
+    rows = [
+        [
+            Q(n).header(),
+            _shown(n, quantities.record_value(record, n), _missing(record, Q(n).contracts["evaluate_json"])),
+        ]
+        for n in _CHECK_ROWS
+    ]
     return text_table(["check", "value"], rows)
 
 
@@ -175,8 +204,14 @@ def table_holy_numbers(results: dict):
 
     ours = results["paper"]["evaluate"]["jansen"]["lengths_mm"]
     rows = [[n, ours[n], v, _diff(ours[n], v)] for n, v in HOLY_NUMBERS_MM.items()]
-    return Table("holy-numbers", "Jansen's holy numbers (link lengths, mm)", ["link", "linkwear [mm]", "paper [mm]",
-                 "difference [mm]"], rows, ["", ".1f", ".1f", "+.2g"], label="tab:holy")  # fmt: skip
+    return Table(
+        "holy-numbers",
+        "Jansen's holy numbers (link lengths, mm)",
+        ["link", "linkwear [mm]", "paper [mm]", "difference [mm]"],
+        rows,
+        ["", ".1f", ".1f", "+.2g"],
+        label="tab:holy",
+    )
 
 
 def table_parameters(results: dict, config: dict):
@@ -185,15 +220,31 @@ def table_parameters(results: dict, config: dict):
     from .latex import Table
 
     s = results["paper"]["evaluate"]["jansen"]["settings"]
-    ours = {"line_density_kg_m": s["line_density_kg_m"], "speed_rev_s": s["speed_rev_s"], "load_N": s["load_N"],
-            "pin_radius_mm": 1e3 * s["pin_radius_m"], "wear_coefficient_m3_N_m": s["wear_coefficient_m3_N_m"],
-            "angles": config["angles"]}  # fmt: skip
-    names = {"line_density_kg_m": "line density [kg/m]", "speed_rev_s": "crank speed [rev/s]", "load_N":
-             "stance load W [N]", "pin_radius_mm": "pin radius [mm]", "wear_coefficient_m3_N_m":
-             "wear coefficient k [m^3/(N m)]", "angles": "crank-angle samples"}  # fmt: skip
+    ours = {
+        "line_density_kg_m": s["line_density_kg_m"],
+        "speed_rev_s": s["speed_rev_s"],
+        "load_N": s["load_N"],
+        "pin_radius_mm": 1e3 * s["pin_radius_m"],
+        "wear_coefficient_m3_N_m": s["wear_coefficient_m3_N_m"],
+        "angles": config["angles"],
+    }
+    names = {
+        "line_density_kg_m": "line density [kg/m]",
+        "speed_rev_s": "crank speed [rev/s]",
+        "load_N": "stance load W [N]",
+        "pin_radius_mm": "pin radius [mm]",
+        "wear_coefficient_m3_N_m": "wear coefficient k [m^3/(N m)]",
+        "angles": "crank-angle samples",
+    }
     rows = [[names[k], ours[k], v, _diff(ours[k], v)] for k, v in PARAMETERS.items()]
-    return Table("parameters", "Baseline model parameters", ["parameter", "linkwear", "paper", "difference"], rows,
-                 ["", ".4g", ".4g", "+.3g"], label="tab:param")  # fmt: skip
+    return Table(
+        "parameters",
+        "Baseline model parameters",
+        ["parameter", "linkwear", "paper", "difference"],
+        rows,
+        ["", ".4g", ".4g", "+.3g"],
+        label="tab:param",
+    )
 
 
 def table_nsga(results: dict):
@@ -202,14 +253,29 @@ def table_nsga(results: dict):
     from .latex import Table
 
     st = results["paper"]["optimize"]["settings"]
-    ours = {"pop": st["pop"], "gens": st["gens"], "seeds": st["seeds"], "crossover": "SBX (eta 15, p 0.9)",
-            "mutation": "polynomial (eta 20)", "initial_population": "mixed: pop//2 uniform + the rest Gaussian",
-            "sigma": st["sigma"], "angles": st["angles"], "box": st["box"], "floor": st["floor"],
-            "samples": st["samples"]}  # fmt: skip
+    ours = {
+        "pop": st["pop"],
+        "gens": st["gens"],
+        "seeds": st["seeds"],
+        "crossover": "SBX (eta 15, p 0.9)",
+        "mutation": "polynomial (eta 20)",
+        "initial_population": "mixed: pop//2 uniform + the rest Gaussian",
+        "sigma": st["sigma"],
+        "angles": st["angles"],
+        "box": st["box"],
+        "floor": st["floor"],
+        "samples": st["samples"],
+    }
     rows = [[k, ours[k], v, _diff(ours[k], v)] for k, v in NSGA_SETTINGS.items()]
-    return Table("nsga-settings", "NSGA-II settings", ["setting", "linkwear", "paper", "difference"], rows,
-                 ["", ".4g", ".4g", "+.3g"], notes=["pymoo 0.6.1.6's defaults are SBX eta 15, p 0.9 and PM eta 20."],
-                 label="tab:nsga")  # fmt: skip
+    return Table(
+        "nsga-settings",
+        "NSGA-II settings",
+        ["setting", "linkwear", "paper", "difference"],
+        rows,
+        ["", ".4g", ".4g", "+.3g"],
+        notes=["pymoo 0.6.1.6's defaults are SBX eta 15, p 0.9 and PM eta 20."],
+        label="tab:nsga",
+    )
 
 
 def _value(name: str):
@@ -250,24 +316,49 @@ def table_comparison(results: dict, mode: str):
 
     jansen = _design_record(results, mode, "jansen")
     rep, pd = _design_record(results, mode, "representative"), _design_record(results, mode, "paper_design")
-    paper = dict(COMPARISON, wear_total=(PER_JOINT_TOTAL[0], PER_JOINT_TOTAL[1], COMPARISON["wear_total"][2]),
-                 wear_peak=(max(v[0] for v in PER_JOINT_WEAR.values()), max(v[1] for v in PER_JOINT_WEAR.values()),
-                            COMPARISON["wear_peak"][2]))  # fmt: skip
+    paper = dict(
+        COMPARISON,
+        wear_total=(PER_JOINT_TOTAL[0], PER_JOINT_TOTAL[1], COMPARISON["wear_total"][2]),
+        wear_peak=(
+            max(v[0] for v in PER_JOINT_WEAR.values()),
+            max(v[1] for v in PER_JOINT_WEAR.values()),
+            COMPARISON["wear_peak"][2],
+        ),
+    )
     rows = []
     for key, label, get in _CMP_ROWS:
         j = get(jansen)
         o, p = (get(rep) if rep else None), (get(pd) if pd else None)
         pj, po, pc = paper.get(key, (None, None, None))  # linkwear's own checks have no paper value
         rows.append([label, j, pj, _diff(j, pj), o, _rel(o, j), p, _rel(p, j), po, pc, _diff(_rel(o, j), pc)])
-    columns = ["metric", "Jansen", "Jansen (paper)", "difference", "linkwear's optimum", "change",
-               "paper's lengths", "change (paper's lengths)", "optimised (paper)", "change (paper)",
-               "change difference"]  # fmt: skip
-    notes = [f"mode '{mode}'. linkwear's optimum is its own representative (minimum wear with f1 <= 1); the paper's "
-             "lengths are its printed optimised lengths, evaluated by linkwear. The paper's wear rows take its values "
-             "from Table tab:perjoint."]  # fmt: skip
+    columns = [
+        "metric",
+        "Jansen",
+        "Jansen (paper)",
+        "difference",
+        "linkwear's optimum",
+        "change",
+        "paper's lengths",
+        "change (paper's lengths)",
+        "optimised (paper)",
+        "change (paper)",
+        "change difference",
+    ]
+    notes = [
+        f"mode '{mode}'. linkwear's optimum is its own representative (minimum wear with f1 <= 1); the paper's "
+        "lengths are its printed optimised lengths, evaluated by linkwear. The paper's wear rows take its values "
+        "from Table tab:perjoint."
+    ]
     fmt = ["", ".4g", ".4g", "+.2g", ".4g", "+.1%", ".4g", "+.1%", ".4g", "+.0%", "+.1%"]
-    return Table(f"comparison-{mode}", f"Optimised design vs Jansen (mode '{mode}')", columns, rows, fmt, notes,
-                 label=f"tab:cmp-{mode}")  # fmt: skip
+    return Table(
+        f"comparison-{mode}",
+        f"Optimised design vs Jansen (mode '{mode}')",
+        columns,
+        rows,
+        fmt,
+        notes,
+        label=f"tab:cmp-{mode}",
+    )
 
 
 def table_lengths(results: dict, mode: str):
@@ -282,15 +373,35 @@ def table_lengths(results: dict, mode: str):
     for n, paper in OPTIMISED_LENGTHS_MM.items():
         o = ours.get(n)
         rows.append([n, jansen[n], o, _rel(o, jansen[n]), paper, LENGTH_CHANGES[n], _diff(o, paper)])
-    columns = ["link", "Jansen [mm]", "linkwear's optimum [mm]", "change", "optimised (paper) [mm]", "change (paper)",
-               "difference [mm]"]  # fmt: skip
-    return Table(f"lengths-{mode}", f"Optimised link lengths of the representative (mode '{mode}', mm)", columns,
-                 rows, ["", ".1f", ".2f", "+.1%", ".1f", "+.0%", "+.2f"], label=f"tab:lengths-{mode}")  # fmt: skip
+    columns = [
+        "link",
+        "Jansen [mm]",
+        "linkwear's optimum [mm]",
+        "change",
+        "optimised (paper) [mm]",
+        "change (paper)",
+        "difference [mm]",
+    ]
+    return Table(
+        f"lengths-{mode}",
+        f"Optimised link lengths of the representative (mode '{mode}', mm)",
+        columns,
+        rows,
+        ["", ".1f", ".2f", "+.1%", ".1f", "+.0%", "+.2f"],
+        label=f"tab:lengths-{mode}",
+    )
 
 
-_FAMILY_KEYS = (("f1", "f1", 1), ("f2", "f2", 1), ("wear", "wear_total", 1), ("flatness", "flatness", 1),
-                ("ripple", "ripple", 1), ("step", "step", 1), ("clearance", "clearance", 1),
-                ("max_link_change", "max_link_change", 1))  # fmt: skip
+_FAMILY_KEYS = (
+    ("f1", "f1", 1),
+    ("f2", "f2", 1),
+    ("wear", "wear_total", 1),
+    ("flatness", "flatness", 1),
+    ("ripple", "ripple", 1),
+    ("step", "step", 1),
+    ("clearance", "clearance", 1),
+    ("max_link_change", "max_link_change", 1),
+)
 """Table tab:family's rows: the paper's label, the key of the front rows (a quantity of the table; the changes
 against Jansen are keyed by it), and a scale."""
 for _, _key, _ in _FAMILY_KEYS:
@@ -305,8 +416,9 @@ def family_picks(rows: list, representative: dict | None, n: int = 4) -> list:
     """
     if not rows:
         return []
-    last = int(representative["design"][1:]) - 1 if representative else min(range(len(rows)),
-                                                                              key=lambda i: rows[i]["f2"])  # fmt: skip
+    last = (
+        int(representative["design"][1:]) - 1 if representative else min(range(len(rows)), key=lambda i: rows[i]["f2"])
+    )
     picks = sorted({int(round(v)) for v in np.linspace(0, last, min(n, last + 1))})
     return [rows[i] for i in picks]
 
@@ -323,25 +435,50 @@ def table_family(results: dict, mode: str):
         ours = picks[round(n * (len(picks) - 1) / (len(FAMILY) - 1))] if picks else None
         for label, key, _ in _FAMILY_KEYS:
             value = None if ours is None else ours[key]
-            rows.append([paper["design"], None if ours is None else ours["design"], label, value, paper[label],
-                         _diff(value, paper[label])])  # fmt: skip
+            rows.append(
+                [
+                    paper["design"],
+                    None if ours is None else ours["design"],
+                    label,
+                    value,
+                    paper[label],
+                    _diff(value, paper[label]),
+                ]
+            )
     columns = ["design (paper)", "linkwear design", "quantity", "linkwear", "paper", "difference"]
-    notes = [f"mode '{mode}'. Changes against Jansen as fractions; the paper's max ΔL is an upper bound. linkwear's "
-             "designs are matched by position along its merged front, from the gait-leaning end (D1) to its "
-             f"representative (D4), so one may stand for two of the paper's; its whole front is in front-{mode}."]
-    return Table(f"family-{mode}", f"A family of Pareto-front designs (mode '{mode}')", columns, rows,
-                 ["", "", "", "+.3f", "+.3f", "+.3f"], notes, label=f"tab:family-{mode}")  # fmt: skip
+    notes = [
+        f"mode '{mode}'. Changes against Jansen as fractions; the paper's max ΔL is an upper bound. linkwear's "
+        "designs are matched by position along its merged front, from the gait-leaning end (D1) to its "
+        f"representative (D4), so one may stand for two of the paper's; its whole front is in front-{mode}."
+    ]
+    return Table(
+        f"family-{mode}",
+        f"A family of Pareto-front designs (mode '{mode}')",
+        columns,
+        rows,
+        ["", "", "", "+.3f", "+.3f", "+.3f"],
+        notes,
+        label=f"tab:family-{mode}",
+    )
 
 
 def table_front(results: dict, mode: str):
     """Every design of linkwear's merged front (no paper column: the paper lists only four)."""
     from .latex import Table
 
-    rows = [[r["design"], r["seed"]] + [r[key] for _, key, _ in _FAMILY_KEYS]
-            for r in results[mode]["optimize"]["front_rows"]]  # fmt: skip
+    rows = [
+        [r["design"], r["seed"]] + [r[key] for _, key, _ in _FAMILY_KEYS]
+        for r in results[mode]["optimize"]["front_rows"]
+    ]
     columns = ["design", "seed", "f1", "f2", "wear", "flatness", "ripple", "step", "clearance", "max link change"]
-    return Table(f"front-{mode}", f"linkwear's merged Pareto front (mode '{mode}'), changes against Jansen", columns,
-                 rows, ["", ""] + [".3f"] * 2 + ["+.1%"] * 6, label=f"tab:front-{mode}")  # fmt: skip
+    return Table(
+        f"front-{mode}",
+        f"linkwear's merged Pareto front (mode '{mode}'), changes against Jansen",
+        columns,
+        rows,
+        ["", ""] + [".3f"] * 2 + ["+.1%"] * 6,
+        label=f"tab:front-{mode}",
+    )
 
 
 def table_per_joint(results: dict, mode: str):
@@ -356,20 +493,51 @@ def table_per_joint(results: dict, mode: str):
     names = [p["name"] for p in recs["jansen"]["pins"]]
     rows = []
     for n, name in enumerate(names + ["total"]):
+
         def pick(k, n=n):
             return None if wear[k] is None else (sum(wear[k]) if n == len(names) else wear[k][n])
 
         paper = PER_JOINT_TOTAL if name == "total" else PER_JOINT_WEAR.get(name, (None, None, None))
         j, o, p = pick("jansen"), pick("representative"), pick("paper_design")
-        rows.append([name, j, paper[0], _diff(j, paper[0]), o, _rel(o, j), paper[1], paper[2], _diff(_rel(o, j),
-                     paper[2]), p, _rel(p, j)] + [None if pv[k] is None or n == len(names) else pv[k][n]
-                                                  for k in ("jansen", "representative")])  # fmt: skip
-    columns = ["pin", "Jansen", "Jansen (paper)", "difference", "linkwear's optimum", "change", "optimised (paper)",
-               "change (paper)", "change difference", "paper's lengths", "change (paper's lengths)",
-               "peak p.v, Jansen [MPa m/s]", "peak p.v, linkwear's optimum [MPa m/s]"]  # fmt: skip
-    return Table(f"per-joint-{mode}", f"Per-cycle joint wear (1e-15 m^3 per cycle), Jansen vs optimised (mode "
-                 f"'{mode}')", columns, rows, ["", ".3f", ".2f", "+.3f", ".3f", "+.1%", ".2f", "+.0%", "+.1%", ".3f",
-                 "+.1%", ".4f", ".4f"], label=f"tab:perjoint-{mode}")  # fmt: skip
+        rows.append(
+            [
+                name,
+                j,
+                paper[0],
+                _diff(j, paper[0]),
+                o,
+                _rel(o, j),
+                paper[1],
+                paper[2],
+                _diff(_rel(o, j), paper[2]),
+                p,
+                _rel(p, j),
+            ]
+            + [None if pv[k] is None or n == len(names) else pv[k][n] for k in ("jansen", "representative")]
+        )
+    columns = [
+        "pin",
+        "Jansen",
+        "Jansen (paper)",
+        "difference",
+        "linkwear's optimum",
+        "change",
+        "optimised (paper)",
+        "change (paper)",
+        "change difference",
+        "paper's lengths",
+        "change (paper's lengths)",
+        "peak p.v, Jansen [MPa m/s]",
+        "peak p.v, linkwear's optimum [MPa m/s]",
+    ]
+    return Table(
+        f"per-joint-{mode}",
+        f"Per-cycle joint wear (1e-15 m^3 per cycle), Jansen vs optimised (mode '{mode}')",
+        columns,
+        rows,
+        ["", ".3f", ".2f", "+.3f", ".3f", "+.1%", ".2f", "+.0%", "+.1%", ".3f", "+.1%", ".4f", ".4f"],
+        label=f"tab:perjoint-{mode}",
+    )
 
 
 def _pin_pv(record):
@@ -396,12 +564,32 @@ def table_claims(entries: list):
     for e in entries:
         spec = e["format"]
         pd = e.get("paper_design") or {}
-        rows.append([e["claim"], _claim_cell(e["paper"], spec), _claim_cell(e["linkwear"], spec),
-                     _claim_cell(e["difference"], spec if spec.endswith("%") else "+.3g"), e["verdict"],
-                     _claim_cell(pd.get("linkwear"), spec) if pd else "", pd.get("verdict", ""),
-                     _claim_cell(e["strandbeest"]["linkwear"], spec), e["unit"], e["source"]])  # fmt: skip
-    columns = ["claim", "paper", "linkwear", "difference", "verdict", "paper's lengths (linkwear)",
-               "verdict (paper's lengths)", "physical leg", "unit", "where in the paper"]  # fmt: skip
+        rows.append(
+            [
+                e["claim"],
+                _claim_cell(e["paper"], spec),
+                _claim_cell(e["linkwear"], spec),
+                _claim_cell(e["difference"], spec if spec.endswith("%") else "+.3g"),
+                e["verdict"],
+                _claim_cell(pd.get("linkwear"), spec) if pd else "",
+                pd.get("verdict", ""),
+                _claim_cell(e["strandbeest"]["linkwear"], spec),
+                e["unit"],
+                e["source"],
+            ]
+        )
+    columns = [
+        "claim",
+        "paper",
+        "linkwear",
+        "difference",
+        "verdict",
+        "paper's lengths (linkwear)",
+        "verdict (paper's lengths)",
+        "physical leg",
+        "unit",
+        "where in the paper",
+    ]
     return Table("claims", "Paper vs linkwear: every number the paper states", columns, rows, label="tab:claims")
 
 
@@ -409,8 +597,13 @@ def paper_tables(results: dict, config: dict, entries: list | None = None) -> li
     """Every table of the paper (both modes where it applies), plus the whole front and, given entries, the claims."""
     tables = [table_holy_numbers(results), table_parameters(results, config), table_nsga(results)]
     for mode in results:
-        tables += [table_comparison(results, mode), table_lengths(results, mode), table_family(results, mode),
-                   table_front(results, mode), table_per_joint(results, mode)]  # fmt: skip
+        tables += [
+            table_comparison(results, mode),
+            table_lengths(results, mode),
+            table_family(results, mode),
+            table_front(results, mode),
+            table_per_joint(results, mode),
+        ]
     if entries is not None:
         tables.append(table_claims(entries))
     return tables

@@ -70,8 +70,7 @@ def _parse_items(items, option: str) -> dict:
             lengths[name.strip()] = float(value)
         except ValueError:
             raise InvalidInputError(
-                f"The '{option}' length of link {name.strip()!r} must be a finite positive number [mm]; "
-                f"got {value!r}."
+                f"The '{option}' length of link {name.strip()!r} must be a finite positive number [mm]; got {value!r}."
             ) from None
     return lengths
 

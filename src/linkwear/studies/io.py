@@ -170,8 +170,18 @@ def from_data(tree, arrays: dict):
         raise _Malformed(str(exc)) from None
 
 
-_TYPES = {"str": str, "int": int, "float": (int, float), "bool": bool, "tuple": tuple, "list": list, "dict": dict,
-          "frozenset": frozenset, "None": type(None), "np.ndarray": np.ndarray}  # fmt: skip
+_TYPES = {
+    "str": str,
+    "int": int,
+    "float": (int, float),
+    "bool": bool,
+    "tuple": tuple,
+    "list": list,
+    "dict": dict,
+    "frozenset": frozenset,
+    "None": type(None),
+    "np.ndarray": np.ndarray,
+}
 """The annotations :func:`_typed` checks, and the values each admits."""
 
 
@@ -288,7 +298,6 @@ def mechanism_fingerprint(mech) -> str:
     """
     record = {f.name: _canonical(getattr(mech, f.name)) for f in dataclasses.fields(mech) if f.name != "path"}
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
-
 
 
 def mechanism_record(mech) -> dict:
@@ -428,8 +437,10 @@ def _in_use(folder: Path, held: dict | None, path: Path) -> FolderInUseError:
     if held is None:
         who = "another linkwear run"
     else:
-        who = (f"another linkwear run (process {held.get('pid')} on {held.get('host')!r}, "
-               f"{held.get('command', 'linkwear')}, since {held.get('started_at')})")  # fmt: skip
+        who = (
+            f"another linkwear run (process {held.get('pid')} on {held.get('host')!r}, "
+            f"{held.get('command', 'linkwear')}, since {held.get('started_at')})"
+        )
     return FolderInUseError(
         f"The output folder {str(folder)!r} is in use by {who}; wait for it to finish or give another --out "
         f"(if that run is gone, delete {str(path)!r})."
@@ -445,8 +456,12 @@ def lock_folder(folder, *, command: str = "linkwear", log=None) -> Lock:
     """
     folder = Path(folder)
     path = folder / LOCK
-    record = {"pid": os.getpid(), "host": _host(), "command": command,
-              "started_at": datetime.now(UTC).isoformat(timespec="seconds")}  # fmt: skip
+    record = {
+        "pid": os.getpid(),
+        "host": _host(),
+        "command": command,
+        "started_at": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
     for _ in range(20):
         fd = _open_lock(path)
         try:
@@ -469,8 +484,10 @@ def lock_folder(folder, *, command: str = "linkwear", log=None) -> Lock:
                 if not locked and _pid_alive(held["pid"]):
                     raise _in_use(folder, held, path)
                 if log is not None:
-                    log(f"took over the stale lock of process {held['pid']} in {str(folder)!r} (that run is no "
-                        "longer running)")  # fmt: skip
+                    log(
+                        f"took over the stale lock of process {held['pid']} in {str(folder)!r} (that run is no "
+                        "longer running)"
+                    )
             os.ftruncate(fd, 0)
             os.pwrite(fd, (json.dumps(record) + "\n").encode(), 0)
             return Lock(path, fd)
@@ -489,12 +506,15 @@ def _open_lock(path: Path) -> int:
         fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0), _MODE)
     except OSError as exc:
         kind = "a symbolic link" if path.is_symlink() else exc.strerror or type(exc).__name__
-        raise InvalidInputError(f"The lock file {str(path)!r} cannot be used ({kind}); linkwear writes it only as a "
-                                "regular file of its own; remove it or give another --out.") from None  # fmt: skip
+        raise InvalidInputError(
+            f"The lock file {str(path)!r} cannot be used ({kind}); linkwear writes it only as a "
+            "regular file of its own; remove it or give another --out."
+        ) from None
     if not stat.S_ISREG(os.fstat(fd).st_mode):
         os.close(fd)
-        raise InvalidInputError(f"The lock file {str(path)!r} cannot be used (not a regular file); remove it or give "
-                                "another --out.")  # fmt: skip
+        raise InvalidInputError(
+            f"The lock file {str(path)!r} cannot be used (not a regular file); remove it or give another --out."
+        )
     return fd
 
 
@@ -523,8 +543,9 @@ def _check_run_record(path: Path, command: str) -> dict:
 
 
 @contextmanager
-def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool, log=None,
-               finished: str = "summary.json"):  # fmt: skip
+def run_folder(
+    folder, *, command: str, inputs: dict, resume: bool, force: bool, log=None, finished: str = "summary.json"
+):
     """Hold ``folder`` for one study run: lock, tidy, and check the resume key; yields the folder.
 
     Parameters
@@ -557,8 +578,10 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
             say(f"removed {removed} temporary file(s) that an interrupted save left in {str(folder)!r}")
         pickles = old_pickles(folder)
         if pickles:
-            say(f"ignoring {len(pickles)} pickle file(s) in {str(folder)!r} (e.g. {pickles[0].name}): linkwear no "
-                "longer reads pickles; they can be deleted")  # fmt: skip
+            say(
+                f"ignoring {len(pickles)} pickle file(s) in {str(folder)!r} (e.g. {pickles[0].name}): linkwear no "
+                "longer reads pickles; they can be deleted"
+            )
         key = {"format": RUN_FORMAT, "command": command, "inputs": plain(inputs)}
         path = folder / RUN
         if resume and path.exists():
@@ -575,8 +598,10 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
                 )
             (folder / finished).unlink(missing_ok=True)  # a fresh run: the folder no longer holds a finished one
             if path.exists() and not done:
-                say(f"starting afresh in {str(folder)!r}: the checkpoints of the unfinished run there are discarded "
-                    "(add --resume to continue it)")  # fmt: skip
+                say(
+                    f"starting afresh in {str(folder)!r}: the checkpoints of the unfinished run there are discarded "
+                    "(add --resume to continue it)"
+                )
         write_json(path, {**key, "started_at": datetime.now(UTC).isoformat(timespec="seconds")})
         yield folder
     finally:

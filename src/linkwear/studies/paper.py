@@ -91,10 +91,23 @@ class RecipeConfig:
     def quick_settings(cls, **overrides) -> RecipeConfig:
         """The same recipe with small settings (well under two minutes for both modes)."""
         values = {
-            "quick": True, "angles": 91, "fine_angles": 181, "pop": 16, "gens": 5, "seeds": 3, "samples": 100,
-            "speeds_rev_s": (0.5, 4.0), "loads_N": (5.0, 100.0), "sobol_n": 32, "builds": 100,
-            "verify_angles": 36, "verify_steps_per_sample": 4, "gif_frames": 6, "gif_dpi": MIN_DPI, "dpi": MIN_DPI,
-        }  # fmt: skip
+            "quick": True,
+            "angles": 91,
+            "fine_angles": 181,
+            "pop": 16,
+            "gens": 5,
+            "seeds": 3,
+            "samples": 100,
+            "speeds_rev_s": (0.5, 4.0),
+            "loads_N": (5.0, 100.0),
+            "sobol_n": 32,
+            "builds": 100,
+            "verify_angles": 36,
+            "verify_steps_per_sample": 4,
+            "gif_frames": 6,
+            "gif_dpi": MIN_DPI,
+            "dpi": MIN_DPI,
+        }
         values.update(overrides)
         return cls(**values)
 
@@ -112,11 +125,15 @@ class RecipeConfig:
 
     def study_config(self) -> opt.StudyConfig:
         """The optimisation study's configuration."""
-        return opt.StudyConfig(pop=self.pop, gens=self.gens, seeds=self.seeds, samples=self.samples,
-                               clearance_floors=tuple(self.clearance_floors), seed=self.seed,
-                               settings=self.settings())  # fmt: skip
-
-
+        return opt.StudyConfig(
+            pop=self.pop,
+            gens=self.gens,
+            seeds=self.seeds,
+            samples=self.samples,
+            clearance_floors=tuple(self.clearance_floors),
+            seed=self.seed,
+            settings=self.settings(),
+        )
 
 
 # ----------------------------------------------------------------------------------------------- stages
@@ -126,18 +143,34 @@ def study_stages(config: RecipeConfig) -> list:
     for mode in MODES:
         out += [
             Stage(f"evaluate-{mode}", _stage_evaluate, mode, (), ("angles", "fine_angles")),
-            Stage(f"optimize-{mode}", _stage_optimize, mode, (),
-                  ("angles", "pop", "gens", "seeds", "samples", "clearance_floors", "seed")),
+            Stage(
+                f"optimize-{mode}",
+                _stage_optimize,
+                mode,
+                (),
+                ("angles", "pop", "gens", "seeds", "samples", "clearance_floors", "seed"),
+            ),
             Stage(f"representative-{mode}", _stage_representative, mode, (f"optimize-{mode}",), ("angles",)),
-            Stage(f"envelope-{mode}", _stage_envelope, mode, (f"optimize-{mode}",),
-                  ("angles", "speeds_rev_s", "loads_N")),
+            Stage(
+                f"envelope-{mode}", _stage_envelope, mode, (f"optimize-{mode}",), ("angles", "speeds_rev_s", "loads_N")
+            ),
             Stage(f"elasticity-{mode}", _stage_elasticity, mode, (), ("angles", "elasticity_step")),
             Stage(f"sobol-{mode}", _stage_sobol, mode, (), ("angles", "sobol_n", "sobol_box", "seed")),
-            Stage(f"tolerance-{mode}", _stage_tolerance, mode, (f"optimize-{mode}",),
-                  ("angles", "sigmas_pct", "builds", "tolerance_floor", "seed")),
-            Stage(f"verify-{mode}", _stage_verify, mode, (f"optimize-{mode}",),
-                  ("verify_angles", "verify_steps_per_sample")),
-        ]  # fmt: skip
+            Stage(
+                f"tolerance-{mode}",
+                _stage_tolerance,
+                mode,
+                (f"optimize-{mode}",),
+                ("angles", "sigmas_pct", "builds", "tolerance_floor", "seed"),
+            ),
+            Stage(
+                f"verify-{mode}",
+                _stage_verify,
+                mode,
+                (f"optimize-{mode}",),
+                ("verify_angles", "verify_steps_per_sample"),
+            ),
+        ]
     return out
 
 
@@ -184,8 +217,10 @@ def paper_lengths(mech):
 def _stage_evaluate(ctx: Context, mode: str) -> list:
     """Jansen and the paper's printed optimised lengths, dense with traces; Jansen again on a finer grid."""
     mech, cfg = mechanism(), ctx.config
-    evs = {key: evaluate(mech, lengths, assembly=mode, settings=cfg.dense())
-           for key, lengths in (("jansen", jansen_lengths(mech)), ("paper_design", paper_lengths(mech)))}  # fmt: skip
+    evs = {
+        key: evaluate(mech, lengths, assembly=mode, settings=cfg.dense())
+        for key, lengths in (("jansen", jansen_lengths(mech)), ("paper_design", paper_lengths(mech)))
+    }
     fine = evaluate(mech, jansen_lengths(mech), assembly=mode, settings=cfg.dense(cfg.fine_angles), traces=False)
     jansen = evs["jansen"]
     record = {key: evaluation_record(ev) for key, ev in evs.items()}
@@ -198,12 +233,16 @@ def _stage_evaluate(ctx: Context, mode: str) -> list:
     record["foot_theta0_mm"] = [float(v) for v in m_to_mm(jansen.foot[0, 0])]
     if not evs["paper_design"].assembles[0]:
         ev = evs["paper_design"]
-        record["paper_design"]["failure_message"] = assembly_failure_text(ev.mechanism.name, ev.assembly,
-                                                                          ev.failure(0))  # fmt: skip
-    ctx.log(f"Jansen: duty {jansen.duty[0]:.3f}, step {m_to_mm(jansen.step[0]):.1f} mm, total wear "
-            f"{1e15 * jansen.wear_total_mean[0]:.2f}e-15 m^3; the paper's optimised lengths "
-            + ("assemble in this mode" if evs["paper_design"].assembles[0] else "do not assemble in this mode (a "
-               "finding of the report)"))  # fmt: skip
+        record["paper_design"]["failure_message"] = assembly_failure_text(ev.mechanism.name, ev.assembly, ev.failure(0))
+    ctx.log(
+        f"Jansen: duty {jansen.duty[0]:.3f}, step {m_to_mm(jansen.step[0]):.1f} mm, total wear "
+        f"{1e15 * jansen.wear_total_mean[0]:.2f}e-15 m^3; the paper's optimised lengths "
+        + (
+            "assemble in this mode"
+            if evs["paper_design"].assembles[0]
+            else "do not assemble in this mode (a finding of the report)"
+        )
+    )
     return ctx.write_result(f"evaluate-{mode}", record, evs)
 
 
@@ -211,18 +250,27 @@ def _stage_optimize(ctx: Context, mode: str) -> list:
     """NSGA-II at the recipe's settings (3 seeds, floors, weights, random baseline), resumable per generation."""
     name, mech = f"optimize-{mode}", mechanism()
     folder = ctx.dir(name)
-    result = opt.run_optimization(mech, assembly=mode, config=ctx.config.study_config(), executor=ctx.executor,
-                                  checkpoint_dir=folder / "checkpoints", resume=ctx.resume, progress=False,
-                                  log=ctx.log)  # fmt: skip
+    result = opt.run_optimization(
+        mech,
+        assembly=mode,
+        config=ctx.config.study_config(),
+        executor=ctx.executor,
+        checkpoint_dir=folder / "checkpoints",
+        resume=ctx.resume,
+        progress=False,
+        log=ctx.log,
+    )
     paths = [Path(p) for p in opt.write_outputs(result, folder).values()]
     if "optimize" in ctx.draw:  # the report layer's figures of the result (pareto, convergence), beside its data
         paths += [Path(p) for p in ctx.draw["optimize"](result, folder).values()]
     record = result.summary()
     record["front_rows"] = opt.family_rows(result.space, result.front, result.baseline, result.seeds["runs"])
     rep = record["representative"]
-    ctx.log(f"representative: none: {record['representative_reason']}" if rep is None else
-            f"representative {rep['design']}: wear reduction {100 * rep['wear_reduction']:.1f} %, f1 "
-            f"{rep['f1']:.3f}")  # fmt: skip
+    ctx.log(
+        f"representative: none: {record['representative_reason']}"
+        if rep is None
+        else f"representative {rep['design']}: wear reduction {100 * rep['wear_reduction']:.1f} %, f1 {rep['f1']:.3f}"
+    )
     return paths + ctx.write_result(name, record)
 
 
@@ -230,8 +278,11 @@ def _stage_representative(ctx: Context, mode: str) -> list:
     """linkwear's representative design, dense with traces (None when the front has no design with f1 <= 1)."""
     mech = mechanism()
     rep = ctx.result(f"optimize-{mode}")["representative"]
-    ev = None if rep is None else evaluate(mech, mech.lengths(rep["lengths_mm"]), assembly=mode,
-                                           settings=ctx.config.dense())  # fmt: skip
+    ev = (
+        None
+        if rep is None
+        else evaluate(mech, mech.lengths(rep["lengths_mm"]), assembly=mode, settings=ctx.config.dense())
+    )
     record = {"representative": rep, "record": None if ev is None else evaluation_record(ev)}
     return ctx.write_result(f"representative-{mode}", record, {"representative": ev})
 
@@ -253,9 +304,17 @@ def _stage_envelope(ctx: Context, mode: str) -> list:
     mech, cfg = mechanism(), ctx.config
     results, record = {}, {"speeds_rev_s": list(cfg.speeds_rev_s), "loads_N": list(cfg.loads_N), "designs": {}}
     for key, lengths in _assembling_designs(ctx, mode).items():
-        res = sens.envelope(mech, lengths, jansen_lengths(mech), speeds=rev_s_to_rad_s(np.asarray(cfg.speeds_rev_s)),
-                            loads=cfg.loads_N, assembly=mode, settings=cfg.settings(), executor=ctx.executor,
-                            progress=False)  # fmt: skip
+        res = sens.envelope(
+            mech,
+            lengths,
+            jansen_lengths(mech),
+            speeds=rev_s_to_rad_s(np.asarray(cfg.speeds_rev_s)),
+            loads=cfg.loads_N,
+            assembly=mode,
+            settings=cfg.settings(),
+            executor=ctx.executor,
+            progress=False,
+        )
         i, j = np.unravel_index(np.argmin(res.reduction), res.reduction.shape)
         record["designs"][key] = {
             "band": list(res.band),
@@ -271,14 +330,25 @@ def _stage_envelope(ctx: Context, mode: str) -> list:
 def _stage_elasticity(ctx: Context, mode: str) -> list:
     """d ln W / d ln L of every design link at Jansen, by central differences."""
     mech = mechanism()
-    res = sens.elasticity(mech, jansen_lengths(mech), step=ctx.config.elasticity_step, assembly=mode,
-                          settings=ctx.config.settings(), executor=ctx.executor, progress=False)  # fmt: skip
+    res = sens.elasticity(
+        mech,
+        jansen_lengths(mech),
+        step=ctx.config.elasticity_step,
+        assembly=mode,
+        settings=ctx.config.settings(),
+        executor=ctx.executor,
+        progress=False,
+    )
     values = res.values
     record = {
-        "step": res.step, "names": list(res.names), "ranking": res.ranking(), "flags": res.flags,
+        "step": res.step,
+        "names": list(res.names),
+        "ranking": res.ranking(),
+        "flags": res.flags,
         "values": [float(v) if np.isfinite(v) else None for v in values],
-        "assembles_plus": res.assembles_plus, "assembles_minus": res.assembles_minus,
-    }  # fmt: skip
+        "assembles_plus": res.assembles_plus,
+        "assembles_minus": res.assembles_minus,
+    }
     ctx.log("ranking (most wear-reducing first): " + ", ".join(record["ranking"]))
     return ctx.write_result(f"elasticity-{mode}", record, res)
 
@@ -289,16 +359,33 @@ def _stage_sobol(ctx: Context, mode: str) -> list:
     name, mech, cfg = f"sobol-{mode}", mechanism(), ctx.config
     results, record = {}, {}
     for policy in ("shrink", "indicator"):
-        res = sens.sobol_study(mech, jansen_lengths(mech), box=cfg.sobol_box, n=cfg.sobol_n, seed=cfg.seed,
-                               nan_policy=policy, assembly=mode, settings=cfg.settings(), executor=ctx.executor,
-                               checkpoint=ctx.dir(name) / "checkpoints" / f"{policy}.npz",
-                               progress=False)  # fmt: skip
+        res = sens.sobol_study(
+            mech,
+            jansen_lengths(mech),
+            box=cfg.sobol_box,
+            n=cfg.sobol_n,
+            seed=cfg.seed,
+            nan_policy=policy,
+            assembly=mode,
+            settings=cfg.settings(),
+            executor=ctx.executor,
+            checkpoint=ctx.dir(name) / "checkpoints" / f"{policy}.npz",
+            progress=False,
+        )
         results[policy] = res
-        record[policy] = {"indices": res.indices(), "policy": res.policy, "n": res.n, "seed": res.seed,
-                          "sample_seed": res.sample_seed, "analyze_seed": res.analyze_seed}  # fmt: skip
+        record[policy] = {
+            "indices": res.indices(),
+            "policy": res.policy,
+            "n": res.n,
+            "seed": res.seed,
+            "sample_seed": res.sample_seed,
+            "analyze_seed": res.analyze_seed,
+        }
         top = sorted(res.indices(), key=lambda i: -i["ST"])[:2]
-        ctx.log(f"{policy} (box ±{100 * res.policy['box_used']:.3g} %): largest ST "
-                + ", ".join(f"{i['name']} {i['ST']:.2f}" for i in top))  # fmt: skip
+        ctx.log(
+            f"{policy} (box ±{100 * res.policy['box_used']:.3g} %): largest ST "
+            + ", ".join(f"{i['name']} {i['ST']:.2f}" for i in top)
+        )
     return ctx.write_result(name, record, results)
 
 
@@ -307,16 +394,35 @@ def _stage_tolerance(ctx: Context, mode: str) -> list:
     name, mech, cfg = f"tolerance-{mode}", mechanism(), ctx.config
     results, record = {}, {"designs": {}}
     for key, lengths in _assembling_designs(ctx, mode).items():
-        res = tol.tolerance(mech, lengths, jansen_lengths(mech), sigmas_pct=cfg.sigmas_pct, builds=cfg.builds,
-                            seed=cfg.seed, floor=cfg.tolerance_floor, assembly=mode, settings=cfg.settings(),
-                            executor=ctx.executor, checkpoint=ctx.dir(name) / "checkpoints" / f"{key}.npz",
-                            progress=False)  # fmt: skip
+        res = tol.tolerance(
+            mech,
+            lengths,
+            jansen_lengths(mech),
+            sigmas_pct=cfg.sigmas_pct,
+            builds=cfg.builds,
+            seed=cfg.seed,
+            floor=cfg.tolerance_floor,
+            assembly=mode,
+            settings=cfg.settings(),
+            executor=ctx.executor,
+            checkpoint=ctx.dir(name) / "checkpoints" / f"{key}.npz",
+            progress=False,
+        )
         results[key] = res
-        record["designs"][key] = {"levels": res.levels(), "nominal_reduction": res.nominal_reduction,
-                                  "nominal_feasible": res.nominal_feasible, "seed": res.seed,
-                                  "level_seeds": res.level_seeds, "floor": res.floor}  # fmt: skip
-        ctx.log(f"{DESIGN_LABELS[key]}: " + "; ".join(
-            f"σ {lv['sigma_pct']:g} %: {100 * lv['feasible_fraction']:.0f} % feasible" for lv in res.levels()))
+        record["designs"][key] = {
+            "levels": res.levels(),
+            "nominal_reduction": res.nominal_reduction,
+            "nominal_feasible": res.nominal_feasible,
+            "seed": res.seed,
+            "level_seeds": res.level_seeds,
+            "floor": res.floor,
+        }
+        ctx.log(
+            f"{DESIGN_LABELS[key]}: "
+            + "; ".join(
+                f"σ {lv['sigma_pct']:g} %: {100 * lv['feasible_fraction']:.0f} % feasible" for lv in res.levels()
+            )
+        )
     return ctx.write_result(name, record, results)
 
 
@@ -339,18 +445,31 @@ def _stage_verify(ctx: Context, mode: str) -> list:
     results, record = {}, {"designs": {}, "exudyn_missing": missing}
     for key, lengths in designs.items():
         if missing is None:
-            res = checks.verify(mech, lengths, assembly=mode, settings=settings,
-                                steps_per_cycle=cfg.verify_angles * cfg.verify_steps_per_sample)  # fmt: skip
+            res = checks.verify(
+                mech,
+                lengths,
+                assembly=mode,
+                settings=settings,
+                steps_per_cycle=cfg.verify_angles * cfg.verify_steps_per_sample,
+            )
             rec = res.record()
             rec.pop("wall_s")  # timing stays out of the deterministic record
-            ctx.log(f"{DESIGN_LABELS[key]}: Exudyn torque {res.torque_max_rel_diff:.1e}, worst pin "
-                    f"{res.pin_force_max_rel_diff:.1e}")  # fmt: skip
+            ctx.log(
+                f"{DESIGN_LABELS[key]}: Exudyn torque {res.torque_max_rel_diff:.1e}, worst pin "
+                f"{res.pin_force_max_rel_diff:.1e}"
+            )
         else:
             res = evaluate(mech, lengths, assembly=mode, settings=settings)
-            rec = {"mechanism": mech.name, "assembly": mode, "angles": cfg.verify_angles,
-                   "torque_peak_Nm": float(res.crank_torque_peak[0]),
-                   "energy_torque_max_rel_diff": float(res.energy_check[0]), "torque_max_rel_diff": None,
-                   "pin_force_max_rel_diff": None, "steps_per_cycle": None}  # fmt: skip
+            rec = {
+                "mechanism": mech.name,
+                "assembly": mode,
+                "angles": cfg.verify_angles,
+                "torque_peak_Nm": float(res.crank_torque_peak[0]),
+                "energy_torque_max_rel_diff": float(res.energy_check[0]),
+                "torque_max_rel_diff": None,
+                "pin_force_max_rel_diff": None,
+                "steps_per_cycle": None,
+            }
         results[key] = res
         record["designs"][key] = rec
     return ctx.write_result(f"verify-{mode}", record, results)
@@ -383,7 +502,8 @@ def seed_record(results: dict, config: RecipeConfig) -> dict:
         out[mode] = {
             "optimize": r["optimize"]["seeds"],
             "sobol": {p: {k: r["sobol"][p][k] for k in ("seed", "sample_seed", "analyze_seed")} for p in r["sobol"]},
-            "tolerance": {k: {"seed": v["seed"], "level_seeds": v["level_seeds"]}
-                          for k, v in r["tolerance"]["designs"].items()},  # fmt: skip
+            "tolerance": {
+                k: {"seed": v["seed"], "level_seeds": v["level_seeds"]} for k, v in r["tolerance"]["designs"].items()
+            },
         }
     return out

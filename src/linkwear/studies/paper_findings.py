@@ -95,29 +95,39 @@ def _sobol_top(m: _Mode, n: int = 2) -> list:
 # ------------------------------------------------------------------------------------------ extractors
 def _jansen_extractors() -> dict:
     J = lambda m: m.jansen  # noqa: E731
-    gait = {"jansen_duty": "duty", "jansen_step": "step", "jansen_clearance": "clearance",
-            "jansen_flatness": "flatness", "jansen_ripple": "ripple"}  # fmt: skip
+    gait = {
+        "jansen_duty": "duty",
+        "jansen_step": "step",
+        "jansen_clearance": "clearance",
+        "jansen_flatness": "flatness",
+        "jansen_ripple": "ripple",
+    }
     out = {cid: (lambda m, k, g=g: V(J(m), g)) for cid, g in gait.items()}
-    out.update({
-        "dof": lambda m, k: m.r["evaluate"]["dof"],
-        "jansen_wear_total": lambda m, k: 1e15 * V(J(m), "wear_total_mean"),
-        "mean_force_gap": lambda m, k: V(J(m), "wear_total_exact") / V(J(m), "wear_total_mean") - 1.0,
-        "crank_share": lambda m, k: V(J(m), "crank_share"),
-        "peak_force_G": lambda m, k: _pin(J(m), "G (c-ground)", "peak_force"),
-        "peak_force_pin": lambda m, k: _argmax_pin(J(m), "peak_force"),
-        "peak_force_range": lambda m, k: [min(_pins(J(m), "peak_force")), max(_pins(J(m), "peak_force"))],
-        "torque_peak": lambda m, k: V(J(m), "crank_torque_peak"),
-        "torque_integral": lambda m, k: abs(V(J(m), "crank_torque_integral"))
-        / (2 * math.pi * V(J(m), "crank_torque_peak")),
-        "cond_max": lambda m, k: max(V(d, "cond_max") for d in m.designs()),
-        "n_ill": lambda m, k: max(V(d, "n_ill") for d in m.designs()),
-        "energy_torque": lambda m, k: max(V(d, "energy_check") for d in m.designs()),
-        "power_balance": lambda m, k: max(V(d, "power_residual") for d in m.designs()),
-        "assembly_mode": lambda m, k: V(m.all["strandbeest"]["evaluate"]["jansen"], "duty")
-        if m.mode == "paper" else None,
-        "paper_design_physical": lambda m, k: V(m.all["strandbeest"]["evaluate"]["paper_design"], "assembles")
-        if m.mode == "paper" else None,
-    })  # fmt: skip
+    out.update(
+        {
+            "dof": lambda m, k: m.r["evaluate"]["dof"],
+            "jansen_wear_total": lambda m, k: 1e15 * V(J(m), "wear_total_mean"),
+            "mean_force_gap": lambda m, k: V(J(m), "wear_total_exact") / V(J(m), "wear_total_mean") - 1.0,
+            "crank_share": lambda m, k: V(J(m), "crank_share"),
+            "peak_force_G": lambda m, k: _pin(J(m), "G (c-ground)", "peak_force"),
+            "peak_force_pin": lambda m, k: _argmax_pin(J(m), "peak_force"),
+            "peak_force_range": lambda m, k: [min(_pins(J(m), "peak_force")), max(_pins(J(m), "peak_force"))],
+            "torque_peak": lambda m, k: V(J(m), "crank_torque_peak"),
+            "torque_integral": lambda m, k: (
+                abs(V(J(m), "crank_torque_integral")) / (2 * math.pi * V(J(m), "crank_torque_peak"))
+            ),
+            "cond_max": lambda m, k: max(V(d, "cond_max") for d in m.designs()),
+            "n_ill": lambda m, k: max(V(d, "n_ill") for d in m.designs()),
+            "energy_torque": lambda m, k: max(V(d, "energy_check") for d in m.designs()),
+            "power_balance": lambda m, k: max(V(d, "power_residual") for d in m.designs()),
+            "assembly_mode": lambda m, k: (
+                V(m.all["strandbeest"]["evaluate"]["jansen"], "duty") if m.mode == "paper" else None
+            ),
+            "paper_design_physical": lambda m, k: (
+                V(m.all["strandbeest"]["evaluate"]["paper_design"], "assembles") if m.mode == "paper" else None
+            ),
+        }
+    )
     for n in range(len(pc.PIN_NAMES)):
         out[f"pin_wear_jansen_{n}"] = lambda m, k, n=n: 1e15 * _pins(J(m), "wear_mean")[n]
     return out
@@ -131,33 +141,41 @@ def _design_extractors() -> dict:
 
         return wrapped
 
-    gait = {"opt_flatness": "flatness", "opt_ripple": "ripple", "opt_step": "step", "opt_clearance": "clearance",
-            "opt_duty": "duty"}  # fmt: skip
+    gait = {
+        "opt_flatness": "flatness",
+        "opt_ripple": "ripple",
+        "opt_step": "step",
+        "opt_clearance": "clearance",
+        "opt_duty": "duty",
+    }
     out = {cid: on(lambda d, j, m, k, g=g: V(d, g)) for cid, g in gait.items()}
-    out.update({
-        "opt_wear_total": on(lambda d, j, m, k: 1e15 * V(d, "wear_total_mean")),
-        "r_wear": on(lambda d, j, m, k: 1.0 - V(d, "wear_total_mean") / V(j, "wear_total_mean")),
-        "r_peak": on(lambda d, j, m, k: 1.0 - max(_pins(d, "wear_mean")) / max(_pins(j, "wear_mean"))),
-        "r_flat": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "flatness")),
-        "r_vrip": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "ripple")),
-        "r_step": on(lambda d, j, m, k: _ratio(d, j, "step") - 1.0),
-        "r_clear": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "clearance")),
-        "r_duty": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "duty")),
-        "r_link": on(lambda d, j, m, k: max(abs(V(d, "lengths")[n] / v - 1.0) for n, v in V(j, "lengths").items())),
-        "r_wear_exact": on(lambda d, j, m, k: 1.0 - V(d, "wear_total_exact") / V(j, "wear_total_exact")),
-        "life_gain": on(lambda d, j, m, k: V(j, "wear_total_mean") / V(d, "wear_total_mean")),
-        "pin_change_range": on(lambda d, j, m, k: [min(_pin_changes(d, j)), max(_pin_changes(d, j))]),
-        "pins_all_lower": on(lambda d, j, m, k: all(c < 0 for c in _pin_changes(d, j))),
-        "pin_change_G": on(lambda d, j, m, k: _pin(d, "G (c-ground)", "wear_mean")
-                           / _pin(j, "G (c-ground)", "wear_mean") - 1.0),
-        "opt_peak_pin": on(lambda d, j, m, k: _argmax_pin(d, "wear_mean")),
-        "r_envelope": on(lambda d, j, m, k: _envelope(m, k, "band")),
-        "envelope_dip": on(lambda d, j, m, k: _envelope(m, k, "min_at_fastest_lightest")),
-        "tol_feasible_1": on(lambda d, j, m, k: _tol(m, k, SIGMA_1, "feasible_fraction")),
-        "tol_mean_1": on(lambda d, j, m, k: _tol(m, k, SIGMA_1, "mean_reduction")),
-        "tol_p5_1": on(lambda d, j, m, k: _tol(m, k, SIGMA_1, "p5_reduction")),
-        "tol_mean_2": on(lambda d, j, m, k: _tol(m, k, SIGMA_2, "mean_reduction")),
-    })  # fmt: skip
+    out.update(
+        {
+            "opt_wear_total": on(lambda d, j, m, k: 1e15 * V(d, "wear_total_mean")),
+            "r_wear": on(lambda d, j, m, k: 1.0 - V(d, "wear_total_mean") / V(j, "wear_total_mean")),
+            "r_peak": on(lambda d, j, m, k: 1.0 - max(_pins(d, "wear_mean")) / max(_pins(j, "wear_mean"))),
+            "r_flat": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "flatness")),
+            "r_vrip": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "ripple")),
+            "r_step": on(lambda d, j, m, k: _ratio(d, j, "step") - 1.0),
+            "r_clear": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "clearance")),
+            "r_duty": on(lambda d, j, m, k: 1.0 - _ratio(d, j, "duty")),
+            "r_link": on(lambda d, j, m, k: max(abs(V(d, "lengths")[n] / v - 1.0) for n, v in V(j, "lengths").items())),
+            "r_wear_exact": on(lambda d, j, m, k: 1.0 - V(d, "wear_total_exact") / V(j, "wear_total_exact")),
+            "life_gain": on(lambda d, j, m, k: V(j, "wear_total_mean") / V(d, "wear_total_mean")),
+            "pin_change_range": on(lambda d, j, m, k: [min(_pin_changes(d, j)), max(_pin_changes(d, j))]),
+            "pins_all_lower": on(lambda d, j, m, k: all(c < 0 for c in _pin_changes(d, j))),
+            "pin_change_G": on(
+                lambda d, j, m, k: _pin(d, "G (c-ground)", "wear_mean") / _pin(j, "G (c-ground)", "wear_mean") - 1.0
+            ),
+            "opt_peak_pin": on(lambda d, j, m, k: _argmax_pin(d, "wear_mean")),
+            "r_envelope": on(lambda d, j, m, k: _envelope(m, k, "band")),
+            "envelope_dip": on(lambda d, j, m, k: _envelope(m, k, "min_at_fastest_lightest")),
+            "tol_feasible_1": on(lambda d, j, m, k: _tol(m, k, SIGMA_1, "feasible_fraction")),
+            "tol_mean_1": on(lambda d, j, m, k: _tol(m, k, SIGMA_1, "mean_reduction")),
+            "tol_p5_1": on(lambda d, j, m, k: _tol(m, k, SIGMA_1, "p5_reduction")),
+            "tol_mean_2": on(lambda d, j, m, k: _tol(m, k, SIGMA_2, "mean_reduction")),
+        }
+    )
     for n in range(len(pc.PIN_NAMES)):
         out[f"pin_wear_optimised_{n}"] = on(lambda d, j, m, k, n=n: 1e15 * _pins(d, "wear_mean")[n])
     return out
@@ -185,8 +203,9 @@ def _study_extractors() -> dict:
         "front_f1": lambda m, k: O(m)["front"]["f1_range"],
         "front_f2": lambda m, k: O(m)["front"]["f2_range"],
         "front_wear": lambda m, k: O(m)["front"]["wear_reduction_range"],
-        "front_ripple": lambda m, k: [min(-r["ripple"] for r in rows(m)), max(-r["ripple"] for r in rows(m))]
-        if rows(m) else None,
+        "front_ripple": lambda m, k: (
+            [min(-r["ripple"] for r in rows(m)), max(-r["ripple"] for r in rows(m))] if rows(m) else None
+        ),
         "front_max_link": lambda m, k: O(m)["front"]["max_link_change"],
         "dominated": lambda m, k: O(m)["baseline_dominated"],
         "weight_independent": lambda m, k: O(m)["weight_independent"],
@@ -199,8 +218,9 @@ def _study_extractors() -> dict:
         "random_samples": lambda m, k: O(m)["random"]["samples"],
         "random_feasible": lambda m, k: O(m)["random"]["feasible"],
         "random_hv_gap": lambda m, k: O(m)["random"]["hypervolume_below_seed_mean"],
-        "random_dominates": lambda m, k: O(m)["random"]["dominates_representative"]
-        if O(m)["representative"] is not None else None,
+        "random_dominates": lambda m, k: (
+            O(m)["random"]["dominates_representative"] if O(m)["representative"] is not None else None
+        ),
         "elasticity_reducing": lambda m, k: m.r["elasticity"]["ranking"][:2],
         "elasticity_increasing": lambda m, k: m.r["elasticity"]["ranking"][-2:],
         "k_assembly": lambda m, k: _k_flag(m),
@@ -209,7 +229,7 @@ def _study_extractors() -> dict:
         "sobol_c_s1": lambda m, k: _sobol(m, "c", "S1"),
         "sobol_k_st": lambda m, k: _sobol(m, "k", "ST"),
         "sobol_k_s1": lambda m, k: _sobol(m, "k", "S1"),
-    }  # fmt: skip
+    }
 
 
 EXTRACTORS = {**_jansen_extractors(), **_design_extractors(), **_study_extractors()}
@@ -221,27 +241,37 @@ def _note(c: pc.Claim, m: _Mode) -> str | None:
     r = m.r
     if c.id == "peak_force_G":
         fine = r["evaluate"]["fine"]
-        return (f"On {fine['angles']} angles the peak is {fine['peak_force_N']['G (c-ground)']:.2f} N: the peaks sit "
-                "at the first stance sample, where the load steps on, so they depend on the grid.")  # fmt: skip
+        return (
+            f"On {fine['angles']} angles the peak is {fine['peak_force_N']['G (c-ground)']:.2f} N: the peaks sit "
+            "at the first stance sample, where the load steps on, so they depend on the grid."
+        )
     if c.id == "energy_torque":
         v = r["verify"]["designs"]
         if r["verify"].get("exudyn_missing"):
             return f"The independent Exudyn check did not run: {r['verify']['exudyn_missing']}"
         worst = max(d["torque_max_rel_diff"] for d in v.values())
         pins = max(d["pin_force_max_rel_diff"] for d in v.values())
-        return (f"The independent check: an Exudyn forward simulation agrees with the multiplier torque to {worst:.1e} "
-                f"of the peak and with every pin force to {pins:.1e} (worst over {len(v)} designs).")  # fmt: skip
+        return (
+            f"The independent check: an Exudyn forward simulation agrees with the multiplier torque to {worst:.1e} "
+            f"of the peak and with every pin force to {pins:.1e} (worst over {len(v)} designs)."
+        )
     if c.id.startswith("sobol"):
         s, i = r["sobol"]["shrink"]["policy"], r["sobol"]["indicator"]
-        ind = ", ".join(f"{x['name']} S_T {x['ST']:.2f} (S1 {x['S1']:.2f})"
-                        for x in sorted(i["indices"], key=lambda x: -x["ST"])[:2])  # fmt: skip
-        return (f"linkwear analyses the wear over ±{100 * s['box_used']:.3g} % (shrink policy), the largest box about "
-                f"Jansen where every sample assembles: in the paper's ±{100 * s['box_requested']:g} % box "
-                f"{s['n_failed']} of {s['n_samples']} samples do not assemble. Over ±{100 * s['box_requested']:g} % "
-                f"the assembly indicator gives {ind}.")  # fmt: skip
+        ind = ", ".join(
+            f"{x['name']} S_T {x['ST']:.2f} (S1 {x['S1']:.2f})"
+            for x in sorted(i["indices"], key=lambda x: -x["ST"])[:2]
+        )
+        return (
+            f"linkwear analyses the wear over ±{100 * s['box_used']:.3g} % (shrink policy), the largest box about "
+            f"Jansen where every sample assembles: in the paper's ±{100 * s['box_requested']:g} % box "
+            f"{s['n_failed']} of {s['n_samples']} samples do not assemble. Over ±{100 * s['box_requested']:g} % "
+            f"the assembly indicator gives {ind}."
+        )
     if c.id.startswith("hv"):
-        return ("Hypervolume in the Jansen-normalised (f1, f2) plane with reference point "
-                f"{tuple(m.optimize['reference_point'])}; the paper does not state its reference point.")
+        return (
+            "Hypervolume in the Jansen-normalised (f1, f2) plane with reference point "
+            f"{tuple(m.optimize['reference_point'])}; the paper does not state its reference point."
+        )
     if c.id == "random_samples":
         return "A setting of the study (the paper's), not a result."
     if c.basis == "design":
@@ -290,8 +320,11 @@ def claim_entries(results: dict) -> list:
         entry["note"] = _note(c, paper)
         if c.basis == "design":
             value = _value(c, paper, "paper_design")
-            entry["paper_design"] = {"linkwear": value, "difference": pc.difference(c, value),
-                                     "verdict": pc.verdict(c, value)}  # fmt: skip
+            entry["paper_design"] = {
+                "linkwear": value,
+                "difference": pc.difference(c, value),
+                "verdict": pc.verdict(c, value),
+            }
         value = _value(c, beest)
         entry["strandbeest"] = {"linkwear": value, "difference": pc.difference(c, value)}
         out.append(entry)
@@ -301,12 +334,17 @@ def claim_entries(results: dict) -> list:
 # --------------------------------------------------------------------------------------------- findings
 def _metrics(rec: dict) -> dict:
     return {
-        "duty": V(rec, "duty"), "step_mm": V(rec, "step"), "clearance_mm": V(rec, "clearance"),
-        "flatness": V(rec, "flatness"), "ripple": V(rec, "ripple"),
-        "wear_total_1e15_m3": 1e15 * V(rec, "wear_total_mean"), "crank_share": V(rec, "crank_share"),
-        "crank_torque_peak_Nm": V(rec, "crank_torque_peak"), "peak_force_N": max(_pins(rec, "peak_force")),
+        "duty": V(rec, "duty"),
+        "step_mm": V(rec, "step"),
+        "clearance_mm": V(rec, "clearance"),
+        "flatness": V(rec, "flatness"),
+        "ripple": V(rec, "ripple"),
+        "wear_total_1e15_m3": 1e15 * V(rec, "wear_total_mean"),
+        "crank_share": V(rec, "crank_share"),
+        "crank_torque_peak_Nm": V(rec, "crank_torque_peak"),
+        "peak_force_N": max(_pins(rec, "peak_force")),
         "peak_force_pin": _argmax_pin(rec, "peak_force"),
-    }  # fmt: skip
+    }
 
 
 def assembly_modes(results: dict) -> dict:
@@ -337,9 +375,15 @@ def _mode_summary(m: _Mode) -> dict:
     o = m.optimize
     env = {k: v["band"] for k, v in m.r["envelope"]["designs"].items()}
     tol = {k: v["levels"] for k, v in m.r["tolerance"]["designs"].items()}
-    checks = {k: {"exudyn_torque": v["torque_max_rel_diff"], "exudyn_pin_force": v["pin_force_max_rel_diff"],
-                  "energy_method": v["energy_torque_max_rel_diff"], "steps_per_cycle": v["steps_per_cycle"]}
-              for k, v in m.r["verify"]["designs"].items()}  # fmt: skip
+    checks = {
+        k: {
+            "exudyn_torque": v["torque_max_rel_diff"],
+            "exudyn_pin_force": v["pin_force_max_rel_diff"],
+            "energy_method": v["energy_torque_max_rel_diff"],
+            "steps_per_cycle": v["steps_per_cycle"],
+        }
+        for k, v in m.r["verify"]["designs"].items()
+    }
     return {
         "jansen": _metrics(m.jansen),
         "front_size": o["front"]["n_designs"],
@@ -347,8 +391,10 @@ def _mode_summary(m: _Mode) -> dict:
         "n_dominating": o.get("n_dominating_baseline"),
         "weight_independent": o["weight_independent"],
         "representative": _representative(m),
-        "floors": [{"floor": f["floor"], "wear_reduction": f["wear_reduction"],
-                    "baseline_dominated": f["baseline_dominated"]} for f in o["floors"]],  # fmt: skip
+        "floors": [
+            {"floor": f["floor"], "wear_reduction": f["wear_reduction"], "baseline_dominated": f["baseline_dominated"]}
+            for f in o["floors"]
+        ],
         "envelope_band": env,
         "tolerance_levels": tol,
         "elasticity_ranking": m.r["elasticity"]["ranking"],
@@ -377,8 +423,9 @@ def _physical_statements(results: dict) -> list:
         f"at {j['peak_force_pin']}.",
         "The paper's optimised lengths cannot be built as a physical leg: they do not assemble in its mode"
         + (f" (step {pd['failure']['step']!r} cannot close)." if pd.get("failure") else ".")
-        if not V(pd, "assembles") else "The paper's optimised lengths assemble as a physical leg.",
-    ]  # fmt: skip
+        if not V(pd, "assembles")
+        else "The paper's optimised lengths assemble as a physical leg.",
+    ]
     return out + _physical_study_statements(beest)
 
 
@@ -398,8 +445,10 @@ def _physical_study_statements(m: _Mode) -> list:
     s = _mode_summary(m)
     rep = s["representative"]
     if rep is None:
-        return [f"Re-optimised with the paper's objectives and constraints, the physical leg's merged front holds "
-                f"{s['front_size']} designs and none has a gait error f1 <= 1, so there is no representative."]
+        return [
+            f"Re-optimised with the paper's objectives and constraints, the physical leg's merged front holds "
+            f"{s['front_size']} designs and none has a gait error f1 <= 1, so there is no representative."
+        ]
     ch = rep["changes"]
     out = [
         f"Re-optimised with the paper's objectives and constraints, the physical leg's merged front holds "
@@ -407,17 +456,22 @@ def _physical_study_statements(m: _Mode) -> list:
         f"{_pct(rep['wear_reduction'])} (flatness {ch['flatness']:+.0%}, ripple {ch['ripple']:+.0%}, step "
         f"{ch['step']:+.0%}, clearance {ch['clearance']:+.0%}) with a largest "
         f"link change of {_pct(rep['max_link_change'])}.",
-    ]  # fmt: skip
+    ]
     band = s["envelope_band"].get("representative")
     if band:
-        out.append(f"Its wear reduction stays within {_pct(band[0])} to {_pct(band[1])} over the speed x load "
-                   "envelope.")
+        out.append(
+            f"Its wear reduction stays within {_pct(band[0])} to {_pct(band[1])} over the speed x load envelope."
+        )
     level = _level(m, "representative", SIGMA_1)
     if level:
-        out.append(f"Under σ = 1 % manufacturing errors, {_pct(level['feasible_fraction'])} of the builds stay within "
-                   f"the gait spec, with a mean wear reduction of {_pct(level['mean_reduction'])}.")  # fmt: skip
-    out.append(f"The links that govern its wear most (Sobol S_T, shrink policy) are {' and '.join(s['sobol_top'])}; "
-               f"lengthening {', '.join(s['elasticity_ranking'][:2])} reduces wear most at Jansen.")  # fmt: skip
+        out.append(
+            f"Under σ = 1 % manufacturing errors, {_pct(level['feasible_fraction'])} of the builds stay within "
+            f"the gait spec, with a mean wear reduction of {_pct(level['mean_reduction'])}."
+        )
+    out.append(
+        f"The links that govern its wear most (Sobol S_T, shrink policy) are {' and '.join(s['sobol_top'])}; "
+        f"lengthening {', '.join(s['elasticity_ranking'][:2])} reduces wear most at Jansen."
+    )
     return out
 
 
@@ -474,34 +528,43 @@ def paper_errors(entries: list, findings: dict) -> list:
                 f"rocker triangle folded below the line J1-G: there linkwear finds a duty of {p['duty']:.3f} and a "
                 f"step of {p['step_mm']:.1f} mm (the paper: {duty['paper']:.3f} and {step['paper']:.1f} mm). As the "
                 f"physical leg the same lengths walk with a duty of {b['duty']:.3f} and a step of {b['step_mm']:.1f} "
-                "mm.")  # fmt: skip
+                "mm."
+            )
         elif cid == "paper_design_physical":
             failure = modes["strandbeest"]["paper_design_failure"]
             out.append(
                 "The paper calls its optimised lengths a Jansen-type leg, but they do not assemble as the physical "
-                "leg" + (f": {failure_detail(failure)}." if failure else ".")
-                + " They make a leg only in the paper's own assembly mode.")  # fmt: skip
+                "leg"
+                + (f": {failure_detail(failure)}." if failure else ".")
+                + " They make a leg only in the paper's own assembly mode."
+            )
         elif cid == "cond_max":
             out.append(
                 f"The paper says every crank angle is well-conditioned, cond(Φ_qᵀ) < {e['paper']:g}; linkwear finds "
                 f"up to {_text(value, '.4g')} (SI units). Such a bound depends on the units and the formulation, so "
-                "it says little about the mechanism.")  # fmt: skip
+                "it says little about the mechanism."
+            )
         elif cid == "energy_torque":
             out.append(
                 "The paper's 'independent' energy-method check of the crank torque is the same identity as the "
                 f"multiplier torque, so their agreement (linkwear: {_text(value, '.1e')}) checks bookkeeping, not "
-                "physics." + (f" {e['note']}" if e.get("note") else ""))  # fmt: skip
+                "physics." + (f" {e['note']}" if e.get("note") else "")
+            )
         elif cid == "k_assembly":
             breaks = {"neither": "neither sign does"}.get(value, f"only k {value} does") if value else "n/a"
-            out.append(f"The paper says that changing k by {e['paper']} breaks assembly; {breaks} (linkwear, at "
-                       "Jansen).")  # fmt: skip
+            out.append(
+                f"The paper says that changing k by {e['paper']} breaks assembly; {breaks} (linkwear, at Jansen)."
+            )
         elif cid == "jansen_ripple":
             out.append(
                 f"The paper's Jansen velocity ripple, {_text(e['paper'], spec)}, comes from a crank-angle grid that "
-                f"counts its end point twice; on a periodic grid linkwear finds {_text(value, spec)}.")  # fmt: skip
+                f"counts its end point twice; on a periodic grid linkwear finds {_text(value, spec)}."
+            )
         else:
-            out.append(f"{e['claim']}: the paper {_text(e['paper'], spec)}, linkwear {_text(value, spec)}. "
-                       f"{e.get('problem') or ''}".strip())  # fmt: skip
+            out.append(
+                f"{e['claim']}: the paper {_text(e['paper'], spec)}, linkwear {_text(value, spec)}. "
+                f"{e.get('problem') or ''}".strip()
+            )
     return out
 
 
@@ -509,15 +572,20 @@ def paper_mode_statements(entries: list) -> list:
     """How far the paper's own numbers hold in its own assembly mode, in plain words (from the judged claims)."""
     by_id = {e["id"]: e for e in entries}
     out = []
-    for basis, what in (("jansen", "about Jansen's leg"), ("design", "about the optimised design"),
-                        ("study", "about the optimisation and sensitivity studies")):  # fmt: skip
+    for basis, what in (
+        ("jansen", "about Jansen's leg"),
+        ("design", "about the optimised design"),
+        ("study", "about the optimisation and sensitivity studies"),
+    ):
         group = [e for e in entries if e["basis"] == basis]
         if not group:
             continue
         n = {v: sum(e["verdict"] == v for e in group) for v in pc.VERDICTS}
-        out.append(f"Of the paper's {len(group)} claims {what}, linkwear reproduces {n['reproduced']}, comes close "
-                   f"on {n['close']}, does not reproduce {n['not reproduced']}, and finds {n['paper is wrong']} "
-                   "wrong.")  # fmt: skip
+        out.append(
+            f"Of the paper's {len(group)} claims {what}, linkwear reproduces {n['reproduced']}, comes close "
+            f"on {n['close']}, does not reproduce {n['not reproduced']}, and finds {n['paper is wrong']} "
+            "wrong."
+        )
     wear = by_id.get("r_wear")
     if wear is not None:
         pd = (wear.get("paper_design") or {}).get("linkwear")
@@ -525,8 +593,11 @@ def paper_mode_statements(entries: list) -> list:
         text = f"The paper says its optimised design cuts total wear by {_pct(wear['paper'])}"
         if pd is not None:
             text += f"; its printed lengths, evaluated by linkwear, cut it by {_pct(pd)}"
-        text += (f", and linkwear's own optimisation at the run's settings finds a design that cuts it by "
-                 f"{_pct(own)}." if own is not None else ", and linkwear's own optimisation at the run's settings "
-                 "finds no design with a gait error no worse than Jansen's.")  # fmt: skip
+        text += (
+            f", and linkwear's own optimisation at the run's settings finds a design that cuts it by {_pct(own)}."
+            if own is not None
+            else ", and linkwear's own optimisation at the run's settings "
+            "finds no design with a gait error no worse than Jansen's."
+        )
         out.append(text)
     return out

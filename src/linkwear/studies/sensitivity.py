@@ -93,8 +93,10 @@ def evaluate_blocks(mech, lengths, *, assembly=None, settings=None, executor=Non
         if bar is not None:
             bar.close()
     run, mode = batch_settings(mech, settings), mech.assembly(assembly).name
-    blocks = [p if isinstance(p, Evaluation) else Evaluation.from_arrays(mech, mode, run, lengths[s : s + BLOCK], p)
-              for s, p in zip(starts, parts, strict=True)]  # fmt: skip
+    blocks = [
+        p if isinstance(p, Evaluation) else Evaluation.from_arrays(mech, mode, run, lengths[s : s + BLOCK], p)
+        for s, p in zip(starts, parts, strict=True)
+    ]
     return dataclasses.replace(Evaluation.concat(blocks), mechanism=mech)
 
 
@@ -130,8 +132,9 @@ def _load_blocks(path, key, n_design, n_pin, n_step=0) -> list:
     meta, arrays = io.load_arrays(path, what="linkwear checkpoint")
     fields, blocks = meta.get("fields"), meta.get("blocks")
     if meta.get("format") != BLOCKS_FORMAT or not isinstance(fields, list) or not isinstance(blocks, int):
-        raise io.ResultsFileError(f"The file {str(path)!r} is not a linkwear checkpoint of evaluated designs; "
-                                  f"{io.FRESH}.")  # fmt: skip
+        raise io.ResultsFileError(
+            f"The file {str(path)!r} is not a linkwear checkpoint of evaluated designs; {io.FRESH}."
+        )
     if meta.get("key") != key:
         return []  # another study's blocks: replaced as this one goes (never reused)
     parts = []
@@ -139,13 +142,15 @@ def _load_blocks(path, key, n_design, n_pin, n_step=0) -> list:
         try:
             part = {k: arrays[f"b{n}_{k}"] for k in fields}
         except KeyError:
-            raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (block {n + 1} of {blocks} is "
-                                      f"incomplete); {io.FRESH}.") from None  # fmt: skip
+            raise io.ResultsFileError(
+                f"The checkpoint {str(path)!r} is truncated (block {n + 1} of {blocks} is incomplete); {io.FRESH}."
+            ) from None
         size = min(BLOCK, n_design - n * BLOCK)
         shapes = {"pin": (size, n_pin), "step": (size, n_step)}  # the rest: (size,)
         complete = set(PER_DESIGN_FIELDS + _TOTALS) <= set(part)
-        if not complete or any(v.shape != shapes.get(_scope(k), (size,)) or v.dtype.kind not in "biuf"
-                               for k, v in part.items()):  # fmt: skip
+        if not complete or any(
+            v.shape != shapes.get(_scope(k), (size,)) or v.dtype.kind not in "biuf" for k, v in part.items()
+        ):
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed blocks; {io.FRESH}.")
         parts.append(part)
     return parts
@@ -159,9 +164,14 @@ def _update(bar, n):
 def _fingerprint(mech, lengths, assembly, settings) -> dict:
     """The content key of a set of designs to evaluate: designs, mechanism content, mode, settings, version."""
     record = dataclasses.asdict(settings) if settings is not None else None
-    return io.content_key(mech, assembly=mech.assembly(assembly).name, settings=record,
-                          designs=[list(lengths.shape), hashlib.sha256(lengths.tobytes()).hexdigest()], block=BLOCK,
-                          fields=list(PER_DESIGN_FIELDS))
+    return io.content_key(
+        mech,
+        assembly=mech.assembly(assembly).name,
+        settings=record,
+        designs=[list(lengths.shape), hashlib.sha256(lengths.tobytes()).hexdigest()],
+        block=BLOCK,
+        fields=list(PER_DESIGN_FIELDS),
+    )
 
 
 def require_assembles(mech, designs: dict, *, assembly=None, settings=None, executor=None) -> dict:
@@ -172,8 +182,9 @@ def require_assembles(mech, designs: dict, *, assembly=None, settings=None, exec
     dict name -> dict of per-design summary values (scalars / per-pin arrays)
     """
     names = list(designs)
-    out = evaluate_batch(mech, np.stack([designs[n] for n in names]), assembly=assembly, settings=settings,
-                         executor=executor)  # fmt: skip
+    out = evaluate_batch(
+        mech, np.stack([designs[n] for n in names]), assembly=assembly, settings=settings, executor=executor
+    )
     for i, name in enumerate(names):
         if not out["assembles"][i]:
             mode = mech.assembly(assembly).name
@@ -253,8 +264,9 @@ class EnvelopeResult:
         return float(self.reduction.min()), float(self.reduction.max())
 
 
-def envelope(mech, design, baseline, *, speeds, loads, assembly=None, settings=None, wear="mean",
-             executor=None, progress=True) -> EnvelopeResult:  # fmt: skip
+def envelope(
+    mech, design, baseline, *, speeds, loads, assembly=None, settings=None, wear="mean", executor=None, progress=True
+) -> EnvelopeResult:
     """The wear reduction of ``design`` against ``baseline`` at every (crank speed, stance load).
 
     Parameters
@@ -273,8 +285,9 @@ def envelope(mech, design, baseline, *, speeds, loads, assembly=None, settings=N
     settings = settings or Settings()
     check_wear_form(wear)
     speeds, loads = np.asarray(speeds, dtype=float), np.asarray(loads, dtype=float)
-    require_assembles(mech, {"design": design, "baseline": baseline}, assembly=assembly, settings=settings,
-                      executor=executor)  # fmt: skip
+    require_assembles(
+        mech, {"design": design, "baseline": baseline}, assembly=assembly, settings=settings, executor=executor
+    )
     pair = np.stack([design, baseline])
     grid = np.empty((speeds.size, loads.size, 2))
     bar = progress_bar(grid.shape[0] * grid.shape[1], "envelope") if progress else None
@@ -336,8 +349,9 @@ class ElasticityResult:
         return [self.names[i] for i in np.argsort(values) if np.isfinite(values[i])]
 
 
-def elasticity(mech, point, *, variables=None, step=0.02, assembly=None, settings=None, wear="mean",
-               executor=None, progress=True) -> ElasticityResult:  # fmt: skip
+def elasticity(
+    mech, point, *, variables=None, step=0.02, assembly=None, settings=None, wear="mean", executor=None, progress=True
+) -> ElasticityResult:
     """d ln W_total / d ln L of each link at ``point``, by central differences at L (1 ± step).
 
     Parameters
@@ -356,15 +370,21 @@ def elasticity(mech, point, *, variables=None, step=0.02, assembly=None, setting
     check_wear_form(wear)
     validate.real("step", step, low=0.0, high=0.5, open_low=True, open_high=True, unit="-")
     point = np.asarray(point, dtype=float)
-    require_assembles(mech, {"design at which the elasticities are taken": point}, assembly=assembly,
-                      settings=settings, executor=executor)  # fmt: skip
+    require_assembles(
+        mech,
+        {"design at which the elasticities are taken": point},
+        assembly=assembly,
+        settings=settings,
+        executor=executor,
+    )
     idx = [mech.length_names.index(n) for n in names]
     rows = np.repeat(point[None, :], 2 * len(names) + 1, axis=0)
     for k, i in enumerate(idx):
         rows[k, i] *= 1.0 + step
         rows[len(names) + k, i] *= 1.0 - step
-    out = evaluate_batch(mech, rows, assembly=assembly, settings=settings, executor=executor,
-                         progress="elasticity" if progress else None)  # fmt: skip
+    out = evaluate_batch(
+        mech, rows, assembly=assembly, settings=settings, executor=executor, progress="elasticity" if progress else None
+    )
     w, ok, n = total_wear(out, wear), out["assembles"], len(names)
     return ElasticityResult(names, float(step), float(w[-1]), w[:n], w[n:-1], ok[:n], ok[n:-1])
 
@@ -405,8 +425,9 @@ class SobolResult:
         ]
 
 
-def sobol_analyze(function, problem: dict, *, n=2048, seed=0, nan_policy="error", feasible=None,
-                  conf_level=0.95, num_resamples=100) -> SobolResult:  # fmt: skip
+def sobol_analyze(
+    function, problem: dict, *, n=2048, seed=0, nan_policy="error", feasible=None, conf_level=0.95, num_resamples=100
+) -> SobolResult:
     """Sobol indices of a vectorised function by SALib (Saltelli/Sobol sampling, no second order).
 
     Parameters
@@ -436,11 +457,22 @@ def sobol_analyze(function, problem: dict, *, n=2048, seed=0, nan_policy="error"
     bounds = np.asarray(problem["bounds"], dtype=float)
     y, bounds, policy = _apply_policy(function, x, bounds, problem, nan_policy, feasible)
     used = dict(problem, bounds=bounds.tolist())
-    s = sobol_analyzer.analyze(used, y, calc_second_order=False, conf_level=conf_level,
-                               num_resamples=num_resamples, seed=analyze_seed)  # fmt: skip
-    return SobolResult(tuple(problem["names"]), np.asarray(s["S1"]), np.asarray(s["S1_conf"]),
-                       np.asarray(s["ST"]), np.asarray(s["ST_conf"]), int(n), int(seed), sample_seed,
-                       analyze_seed, bounds, policy)  # fmt: skip
+    s = sobol_analyzer.analyze(
+        used, y, calc_second_order=False, conf_level=conf_level, num_resamples=num_resamples, seed=analyze_seed
+    )
+    return SobolResult(
+        tuple(problem["names"]),
+        np.asarray(s["S1"]),
+        np.asarray(s["S1_conf"]),
+        np.asarray(s["ST"]),
+        np.asarray(s["ST_conf"]),
+        int(n),
+        int(seed),
+        sample_seed,
+        analyze_seed,
+        bounds,
+        policy,
+    )
 
 
 def _check_sobol_options(n, seed, nan_policy):
@@ -529,8 +561,22 @@ def _failure_message(x, bad, problem, policy) -> str:
     )
 
 
-def sobol_study(mech, baseline, *, variables=None, box=0.10, n=2048, seed=0, nan_policy="error", assembly=None,
-                settings=None, wear="mean", executor=None, checkpoint=None, progress=True) -> SobolResult:  # fmt: skip
+def sobol_study(
+    mech,
+    baseline,
+    *,
+    variables=None,
+    box=0.10,
+    n=2048,
+    seed=0,
+    nan_policy="error",
+    assembly=None,
+    settings=None,
+    wear="mean",
+    executor=None,
+    checkpoint=None,
+    progress=True,
+) -> SobolResult:
     """Sobol indices of the normalised total wear W / W_baseline over baseline x (1 ± box).
 
     Parameters
@@ -556,8 +602,15 @@ def sobol_study(mech, baseline, *, variables=None, box=0.10, n=2048, seed=0, nan
     label = "sobol" if progress else None
 
     def function(x):
-        out = evaluate_blocks(mech, space.lengths(x), assembly=assembly, settings=settings, executor=executor,
-                              checkpoint=checkpoint, label=label)  # fmt: skip
+        out = evaluate_blocks(
+            mech,
+            space.lengths(x),
+            assembly=assembly,
+            settings=settings,
+            executor=executor,
+            checkpoint=checkpoint,
+            label=label,
+        )
         return total_wear(out, wear) / w0
 
     def feasible(x):

@@ -98,10 +98,15 @@ def stage_hash(stage: Stage, config, hashes: dict, fingerprint: dict) -> str:
     recipe's ``fingerprint`` (a JSON-ready dict, e.g. ``{"mechanism": SHA-256 of the description}``)."""
     record = config.record()
     text = json.dumps(
-        {"stage": stage.name, "version": __version__, "settings": {k: record[k] for k in stage.keys},
-         "deps": {d: hashes[d] for d in stage.deps}, **fingerprint},
+        {
+            "stage": stage.name,
+            "version": __version__,
+            "settings": {k: record[k] for k in stage.keys},
+            "deps": {d: hashes[d] for d in stage.deps},
+            **fingerprint,
+        },
         sort_keys=True,
-    )  # fmt: skip
+    )
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -168,8 +173,11 @@ def prepare(ctx: Context, stage: Stage, digest: str):
     """Empty the stage's folder, except its checkpoints when resuming a stage started with the same settings."""
     folder = ctx.dir(stage.name)
     started = folder / "started.json"
-    keep = ctx.resume and started.is_file() and io.read_json_object(
-        started, what="linkwear stage record", keys=("hash",))["hash"] == digest  # fmt: skip
+    keep = (
+        ctx.resume
+        and started.is_file()
+        and io.read_json_object(started, what="linkwear stage record", keys=("hash",))["hash"] == digest
+    )
     if folder.is_dir():
         for item in folder.iterdir():
             if keep and item.name in ("checkpoints", "started.json"):

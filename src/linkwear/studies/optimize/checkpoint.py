@@ -83,8 +83,9 @@ def seed_calls(path, meta, arrays, problem) -> list:
         try:
             call = tuple(np.asarray(arrays[f"{k}{i}"]) for k in "xfg")
         except KeyError:
-            raise io.ResultsFileError(f"The checkpoint {str(path)!r} is truncated (evaluation {i + 1} of {n} is "
-                                      f"missing); {io.FRESH}.") from None  # fmt: skip
+            raise io.ResultsFileError(
+                f"The checkpoint {str(path)!r} is truncated (evaluation {i + 1} of {n} is missing); {io.FRESH}."
+            ) from None
         shapes_ok = all(v.ndim == 2 and v.shape[1] == n for v, n in zip(call, columns, strict=True))
         if not shapes_ok or any(v.dtype != np.float64 for v in call) or len({len(v) for v in call}) != 1:
             raise io.ResultsFileError(f"The checkpoint {str(path)!r} holds malformed arrays; {io.FRESH}.")
@@ -98,8 +99,13 @@ def save_seed(path, key, tape, state, done):
     for i in range(len(archive) // 3, len(tape.calls)):
         for k, v in zip("xfg", tape.calls[i], strict=True):
             archive.add(f"{k}{i}", v)
-    meta = {"format": SEED_FORMAT, "key": key, "calls": len(tape.calls), "generations": len(state["history"]),
-            "done": bool(done)}  # fmt: skip
+    meta = {
+        "format": SEED_FORMAT,
+        "key": key,
+        "calls": len(tape.calls),
+        "generations": len(state["history"]),
+        "done": bool(done),
+    }
     archive.save(path, meta)
 
 

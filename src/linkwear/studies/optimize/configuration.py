@@ -98,8 +98,9 @@ class StudyConfig:
             validate.fail("fixed", "left out when the variables are given (the rest are fixed)", list(self.fixed))
         object.__setattr__(self, "reference_point", _reference_point(self.reference_point))
         if self.min_transmission is not None:
-            validate.real("min_transmission", self.min_transmission, low=0.0, high=math.pi / 2, open_low=True,
-                          unit="rad")  # fmt: skip
+            validate.real(
+                "min_transmission", self.min_transmission, low=0.0, high=math.pi / 2, open_low=True, unit="rad"
+            )
 
     @classmethod
     def quick(cls, **overrides) -> StudyConfig:

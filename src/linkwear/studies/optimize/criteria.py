@@ -47,8 +47,12 @@ class Criteria:
 
     def __post_init__(self):
         if self.min_transmission is not None and not np.isfinite(self.baseline.get("transmission_angle_min", np.nan)):
-            validate.fail("min_transmission", "left off: the baseline's transmission_angle_min is not finite",
-                          self.min_transmission, "give a baseline that assembles")
+            validate.fail(
+                "min_transmission",
+                "left off: the baseline's transmission_angle_min is not finite",
+                self.min_transmission,
+                "give a baseline that assembles",
+            )
 
     @property
     def constraints(self) -> tuple:

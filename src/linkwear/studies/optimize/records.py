@@ -57,8 +57,12 @@ def design_metrics(summary: dict, wear: str) -> dict:
 
 def _empty_metrics(n_pin: int, wear: str) -> dict:
     summary = {k: np.empty((0,)) for k in execution.SUMMARY_FIELDS + ("wear_total_mean", "wear_total_exact")}
-    summary.update(wear_mean=np.empty((0, n_pin)), wear_exact=np.empty((0, n_pin)), pv_peak=np.empty((0, n_pin)),
-                   transmission_angle_min=np.empty((0,)))  # fmt: skip
+    summary.update(
+        wear_mean=np.empty((0, n_pin)),
+        wear_exact=np.empty((0, n_pin)),
+        pv_peak=np.empty((0, n_pin)),
+        transmission_angle_min=np.empty((0,)),
+    )
     return design_metrics(summary, wear)
 
 
@@ -145,12 +149,16 @@ def representative_reason(front: Front, config: StudyConfig) -> str | None:
         return None
     floor = f"{config.floor:g}"
     if not len(front):
-        return (f"no design of the {config.seeds} run(s) met every constraint (it assembles, and step, clearance and "
-                f"duty >= {floor} x the baseline's) in {config.gens} generations of {config.pop}; try more --gens, "
-                "--pop or --seeds, or a lower --floor")  # fmt: skip
-    return (f"none of the {len(front)} front designs has f1 <= 1 (the gait objective, 1 for the baseline; the best "
-            f"has {float(np.min(front.f[:, 0])):.3f}); try more --gens, --pop or --seeds, or a lower --floor than "
-            f"{floor}")  # fmt: skip
+        return (
+            f"no design of the {config.seeds} run(s) met every constraint (it assembles, and step, clearance and "
+            f"duty >= {floor} x the baseline's) in {config.gens} generations of {config.pop}; try more --gens, "
+            "--pop or --seeds, or a lower --floor"
+        )
+    return (
+        f"none of the {len(front)} front designs has f1 <= 1 (the gait objective, 1 for the baseline; the best "
+        f"has {float(np.min(front.f[:, 0])):.3f}); try more --gens, --pop or --seeds, or a lower --floor than "
+        f"{floor}"
+    )
 
 
 def nearest_dominating_record(space, front: Front, baseline: dict) -> dict | None:
@@ -174,8 +182,19 @@ def _seed_of(front, i, seeds):
     return int(seeds[k]) if k >= 0 else None
 
 
-RECORDED = ("flatness", "ripple", "step", "clearance", "duty", "wear_total", "wear_peak", "wear_total_mean",
-            "wear_total_exact", "crank_torque_peak", "margin")  # fmt: skip
+RECORDED = (
+    "flatness",
+    "ripple",
+    "step",
+    "clearance",
+    "duty",
+    "wear_total",
+    "wear_peak",
+    "wear_total_mean",
+    "wear_total_exact",
+    "crank_torque_peak",
+    "margin",
+)
 """The quantities of a design's record in ``summary.json`` and of its ``front.csv`` row, in order (names and
 units from :mod:`linkwear.quantities`)."""
 APPENDED = ("transmission_angle_min", "pv_peak_max")

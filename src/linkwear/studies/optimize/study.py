@@ -71,8 +71,9 @@ class _Context:
     log: object
 
     def problem(self, floors) -> LinkageProblem:
-        criteria = Criteria(self.baseline, self.config.weight, tuple(floors), self.config.wear,
-                            self.config.min_transmission)  # fmt: skip
+        criteria = Criteria(
+            self.baseline, self.config.weight, tuple(floors), self.config.wear, self.config.min_transmission
+        )
         return LinkageProblem(
             self.space, criteria, assembly=self.assembly, settings=self.config.settings, executor=self.executor
         )
@@ -140,8 +141,9 @@ class OptimizationResult:
 
     @property
     def criteria(self) -> Criteria:
-        return Criteria(self.baseline, self.config.weight, self.main.floors, self.config.wear,
-                        self.config.min_transmission)  # fmt: skip
+        return Criteria(
+            self.baseline, self.config.weight, self.main.floors, self.config.wear, self.config.min_transmission
+        )
 
     @property
     def front(self) -> Front:
