@@ -290,12 +290,20 @@ def _labels(ax, mech, at: dict, s: float) -> list:
             normal = np.array([-along[1], along[0]]) / max(float(np.hypot(*along)), 1e-12)
             if np.dot(normal, mid - body_centre) < 0:  # outside the body, so that no bar is hidden
                 normal = -normal
-            requests.append({"text": text, "xy": mid, "direction": normal, "clear_mm": 0.0,
-                             "gap_pt": LABEL_GAP_PT["link"],
-                             "style": {"fontsize": 8, "fontstyle": "italic", "color": colour, "zorder": 4}})
+            requests.append(
+                {
+                    "text": text,
+                    "xy": mid,
+                    "direction": normal,
+                    "clear_mm": 0.0,
+                    "gap_pt": LABEL_GAP_PT["link"],
+                    "style": {"fontsize": 8, "fontstyle": "italic", "color": colour, "zorder": 4},
+                }
+            )
     segments = [(at[p], at[q]) for body in mech.bodies for p, q in body.bars]
-    symbols = [(at[name][0] - 1.3 * s, at[name][1] - 2.0 * s, at[name][0] + 1.3 * s, at[name][1])
-               for name in mech.ground]  # the ground symbols, below their pivots (see _ground_symbol)
+    symbols = [
+        (at[name][0] - 1.3 * s, at[name][1] - 2.0 * s, at[name][0] + 1.3 * s, at[name][1]) for name in mech.ground
+    ]  # the ground symbols, below their pivots (see _ground_symbol)
     symbols += [(*(at[name] - r), *(at[name] + r)) for name, r in ring.items()]
     return place_labels(ax, requests, segments=segments, symbols=symbols)
 
@@ -357,6 +365,66 @@ def _text_size(ax, renderer, text: str, style: dict) -> np.ndarray:
     return _TEXT_SIZES[key]
 
 
+def _candidate_grid() -> tuple:
+    """Every candidate place of a label, preferred first: the turns' cosines and sines, the reach rank, the reach
+    (multiple of the gap) and the penalty of each."""
+    turns = np.radians(_TURNS_DEG)
+    cos, sin = np.tile(np.cos(turns), len(_REACH)), np.tile(np.sin(turns), len(_REACH))
+    rank = np.repeat(np.arange(len(_REACH)), len(turns))
+    reaches = np.asarray(_REACH)[rank]
+    penalty = 2.0 * rank + np.tile(np.abs(_TURNS_DEG), len(_REACH)) / 60.0
+    return cos, sin, rank, reaches, penalty
+
+
+def _best_place(anchor, d, half, reach0, grid, scene: dict) -> tuple:
+    """Centre [px] of one label's box (half size ``half`` [px]) and whether it is far from its anchor.
+
+    The cheapest candidate of ``grid`` (:func:`_candidate_grid`) whose padded box is clear of ``scene["placed"]``;
+    if none is, straight out along ``d`` beyond the labels in the way.
+    """
+    cos, sin, rank, reaches, penalty = grid
+    u = np.stack([d[0] * cos - d[1] * sin, d[0] * sin + d[1] * cos], axis=1)  # every candidate direction
+    # the box's centre so far out along u that its nearest point is reach x reach0 from the anchor
+    centres = anchor + u * (reaches * reach0 + np.abs(u) @ half)[:, None]
+    cands = np.hstack([centres - half, centres + half])
+    free = ~np.any(_overlaps(cands + scene["pad"], scene["placed"]), axis=1)
+    if not np.any(free):  # every candidate collides: straight out, beyond the labels in the way
+        return _beyond(anchor, d, half, reach0, scene["pad"], scene["placed"]), True
+    frame = scene["frame"]
+    inside = (
+        (cands[:, 0] >= frame.x0) & (cands[:, 1] >= frame.y0) & (cands[:, 2] <= frame.x1) & (cands[:, 3] <= frame.y1)
+    )
+    cost = (
+        np.where(inside, 0.0, 1e3)
+        + 6.0 * np.count_nonzero(_overlaps(cands, scene["sym"]), axis=1)
+        + 3.0 * _crossings(cands, scene["segs"])
+        + penalty
+    )
+    best = int(np.argmin(np.where(free, cost, np.inf)))
+    return centres[best], rank[best] >= 2
+
+
+def _beyond(anchor, d, half, reach0, pad, placed):
+    """Centre [px] straight out along ``d`` from ``anchor``, far enough that the padded box clears ``placed``."""
+    reach = _REACH[-1]
+    while True:
+        reach *= 1.25
+        centre = anchor + d * (reach * reach0 + np.abs(d) @ half)
+        if not np.any(_overlaps(np.hstack([centre - half, centre + half])[None] + pad, placed)):
+            return centre
+
+
+def _leader(req: dict, scale: float, pt: float) -> dict:
+    """Arrow properties of the thin leader line joining a label placed far out to what it names."""
+    return {
+        "arrowstyle": "-",
+        "lw": 0.6,
+        "color": req["style"].get("color", "0.3"),
+        "shrinkA": 0.0,
+        "shrinkB": req["clear_mm"] * scale / pt + 1.0,
+    }
+
+
 def place_labels(ax, requests: list, *, segments=(), symbols=()) -> list:
     """Add text labels to ``ax`` so that no two overlap, each as near as it can be to where it belongs.
 
@@ -384,49 +452,31 @@ def place_labels(ax, requests: list, *, segments=(), symbols=()) -> list:
     ax.apply_aspect()
     to_px = ax.transData.transform
     pt = fig.dpi / 72.0
-    frame = ax.get_window_extent(renderer)
+    scene = {"frame": ax.get_window_extent(renderer)}
     scale = float(np.hypot(*(to_px((1.0, 0.0)) - to_px((0.0, 0.0)))))  # px per data unit (equal aspect)
-    segs = np.array([to_px(np.asarray(seg, dtype=float)) for seg in segments]).reshape(-1, 2, 2)
-    sym = np.array([[*to_px(box[:2]), *to_px(box[2:])] for box in symbols]).reshape(-1, 4)
-    turns = np.radians(_TURNS_DEG)
-    cos, sin = np.tile(np.cos(turns), len(_REACH)), np.tile(np.sin(turns), len(_REACH))
-    rank = np.repeat(np.arange(len(_REACH)), len(turns))
-    reaches = np.asarray(_REACH)[rank]
-    penalty = 2.0 * rank + np.tile(np.abs(_TURNS_DEG), len(_REACH)) / 60.0
-    pad = np.array([-1.0, -1.0, 1.0, 1.0]) * LABEL_PAD_PT * pt
-    placed, artists = np.zeros((0, 4)), []
+    scene["segs"] = np.array([to_px(np.asarray(seg, dtype=float)) for seg in segments]).reshape(-1, 2, 2)
+    scene["sym"] = np.array([[*to_px(box[:2]), *to_px(box[2:])] for box in symbols]).reshape(-1, 4)
+    grid = _candidate_grid()
+    scene["pad"] = np.array([-1.0, -1.0, 1.0, 1.0]) * LABEL_PAD_PT * pt
+    scene["placed"], artists = np.zeros((0, 4)), []
     for req in requests:
         anchor = to_px(np.asarray(req["xy"], dtype=float))
         half = _text_size(ax, renderer, req["text"], req["style"]) / 2.0
         reach0 = req["clear_mm"] * scale + req["gap_pt"] * pt
         d = np.asarray(req["direction"], dtype=float)
-        u = np.stack([d[0] * cos - d[1] * sin, d[0] * sin + d[1] * cos], axis=1)  # every candidate direction
-        # the box's centre so far out along u that its nearest point is reach x reach0 from the anchor
-        centres = anchor + u * (reaches * reach0 + np.abs(u) @ half)[:, None]
-        cands = np.hstack([centres - half, centres + half])
-        free = ~np.any(_overlaps(cands + pad, placed), axis=1)
-        inside = (cands[:, 0] >= frame.x0) & (cands[:, 1] >= frame.y0) & (cands[:, 2] <= frame.x1) \
-            & (cands[:, 3] <= frame.y1)
-        cost = (np.where(inside, 0.0, 1e3) + 6.0 * np.count_nonzero(_overlaps(cands, sym), axis=1)
-                + 3.0 * _crossings(cands, segs) + penalty)  # fmt: skip
-        if np.any(free):
-            best = int(np.argmin(np.where(free, cost, np.inf)))
-            centre, far = centres[best], rank[best] >= 2
-        else:  # every candidate collides: straight out, beyond the labels in the way
-            reach = _REACH[-1]
-            while True:
-                reach *= 1.25
-                centre = anchor + d * (reach * reach0 + np.abs(d) @ half)
-                if not np.any(_overlaps(np.hstack([centre - half, centre + half])[None] + pad, placed)):
-                    break
-            far = True
-        leader = None
-        if far:  # far from what it names: a thin leader line
-            leader = {"arrowstyle": "-", "lw": 0.6, "color": req["style"].get("color", "0.3"), "shrinkA": 0.0,
-                      "shrinkB": req["clear_mm"] * scale / pt + 1.0}  # fmt: skip
-        ann = ax.annotate(req["text"], req["xy"], xytext=tuple((centre - anchor) / pt), textcoords="offset points",
-                          ha="center", va="center", arrowprops=leader, **req["style"])  # fmt: skip
-        placed = np.vstack([placed, np.hstack([centre - half, centre + half])])
+        centre, far = _best_place(anchor, d, half, reach0, grid, scene)
+        leader = _leader(req, scale, pt) if far else None  # far from what it names: a thin leader line
+        ann = ax.annotate(
+            req["text"],
+            req["xy"],
+            xytext=tuple((centre - anchor) / pt),
+            textcoords="offset points",
+            ha="center",
+            va="center",
+            arrowprops=leader,
+            **req["style"],
+        )
+        scene["placed"] = np.vstack([scene["placed"], np.hstack([centre - half, centre + half])])
         artists.append(ann)
     return artists
 

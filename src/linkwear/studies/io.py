@@ -290,7 +290,6 @@ def mechanism_fingerprint(mech) -> str:
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
 
 
-
 def mechanism_record(mech) -> dict:
     """The mechanism part of a content key: its name, the fingerprint of its content, and where it came from.
 
@@ -523,8 +522,9 @@ def _check_run_record(path: Path, command: str) -> dict:
 
 
 @contextmanager
-def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool, log=None,
-               finished: str = "summary.json"):  # fmt: skip
+def run_folder(
+    folder, *, command: str, inputs: dict, resume: bool, force: bool, log=None, finished: str = "summary.json"
+):
     """Hold ``folder`` for one study run: lock, tidy, and check the resume key; yields the folder.
 
     Parameters
@@ -540,25 +540,12 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
         files removed)
     finished : str, the file whose presence marks a finished run
     """
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise InvalidInputError(f"The '--out' option must name a folder; {str(folder)!r} is a file.")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        why = exc.strerror or type(exc).__name__
-        raise InvalidInputError(f"The '--out' folder {str(folder)!r} cannot be created ({why}).") from None
+    folder = _make_folder(folder)
     say = log or (lambda message: None)
     lock = lock_folder(folder, command=f"linkwear {command}", log=say)
     try:
         refuse_links(folder)
-        removed = clean_temporary(folder)
-        if removed:
-            say(f"removed {removed} temporary file(s) that an interrupted save left in {str(folder)!r}")
-        pickles = old_pickles(folder)
-        if pickles:
-            say(f"ignoring {len(pickles)} pickle file(s) in {str(folder)!r} (e.g. {pickles[0].name}): linkwear no "
-                "longer reads pickles; they can be deleted")  # fmt: skip
+        _tidy(folder, say)
         key = {"format": RUN_FORMAT, "command": command, "inputs": plain(inputs)}
         path = folder / RUN
         if resume and path.exists():
@@ -567,20 +554,54 @@ def run_folder(folder, *, command: str, inputs: dict, resume: bool, force: bool,
             if change is not None:
                 raise ResultsFileError(f"Cannot resume in {str(folder)!r}: {change}; {FRESH}.")
         elif not resume:
-            done = (folder / finished).exists()
-            if done and not force:
-                raise ResultsFileError(
-                    f"The folder {str(folder)!r} holds a finished run; add --resume to reuse it, --force to "
-                    "overwrite it, or give another --out."
-                )
-            (folder / finished).unlink(missing_ok=True)  # a fresh run: the folder no longer holds a finished one
-            if path.exists() and not done:
-                say(f"starting afresh in {str(folder)!r}: the checkpoints of the unfinished run there are discarded "
-                    "(add --resume to continue it)")  # fmt: skip
+            _start_afresh(folder, path, finished=finished, force=force, say=say)
         write_json(path, {**key, "started_at": datetime.now(UTC).isoformat(timespec="seconds")})
         yield folder
     finally:
         lock.release()
+
+
+def _make_folder(folder) -> Path:
+    """``folder`` as a Path, created if need be (InvalidInputError if it is a file or cannot be created)."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise InvalidInputError(f"The '--out' option must name a folder; {str(folder)!r} is a file.")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise InvalidInputError(f"The '--out' folder {str(folder)!r} cannot be created ({why}).") from None
+    return folder
+
+
+def _tidy(folder: Path, say) -> None:
+    """Remove the temporary files an interrupted save left in ``folder``, and tell ``say`` of them and of old
+    pickles."""
+    removed = clean_temporary(folder)
+    if removed:
+        say(f"removed {removed} temporary file(s) that an interrupted save left in {str(folder)!r}")
+    pickles = old_pickles(folder)
+    if pickles:
+        say(
+            f"ignoring {len(pickles)} pickle file(s) in {str(folder)!r} (e.g. {pickles[0].name}): linkwear no "
+            "longer reads pickles; they can be deleted"
+        )
+
+
+def _start_afresh(folder: Path, path: Path, *, finished: str, force: bool, say) -> None:
+    """Prepare ``folder`` for a fresh run: refuse a finished run there unless ``force``, then forget it."""
+    done = (folder / finished).exists()
+    if done and not force:
+        raise ResultsFileError(
+            f"The folder {str(folder)!r} holds a finished run; add --resume to reuse it, --force to "
+            "overwrite it, or give another --out."
+        )
+    (folder / finished).unlink(missing_ok=True)  # a fresh run: the folder no longer holds a finished one
+    if path.exists() and not done:
+        say(
+            f"starting afresh in {str(folder)!r}: the checkpoints of the unfinished run there are discarded "
+            "(add --resume to continue it)"
+        )
 
 
 _NOT_INPUTS = ("func", "out", "resume", "force", "workers", "scheduler", "chunk_size")

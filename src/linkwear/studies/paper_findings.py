@@ -240,8 +240,10 @@ def _note(c: pc.Claim, m: _Mode) -> str | None:
                 f"{s['n_failed']} of {s['n_samples']} samples do not assemble. Over ±{100 * s['box_requested']:g} % "
                 f"the assembly indicator gives {ind}.")  # fmt: skip
     if c.id.startswith("hv"):
-        return ("Hypervolume in the Jansen-normalised (f1, f2) plane with reference point "
-                f"{tuple(m.optimize['reference_point'])}; the paper does not state its reference point.")
+        return (
+            "Hypervolume in the Jansen-normalised (f1, f2) plane with reference point "
+            f"{tuple(m.optimize['reference_point'])}; the paper does not state its reference point."
+        )
     if c.id == "random_samples":
         return "A setting of the study (the paper's), not a result."
     if c.basis == "design":
@@ -347,8 +349,10 @@ def _mode_summary(m: _Mode) -> dict:
         "n_dominating": o.get("n_dominating_baseline"),
         "weight_independent": o["weight_independent"],
         "representative": _representative(m),
-        "floors": [{"floor": f["floor"], "wear_reduction": f["wear_reduction"],
-                    "baseline_dominated": f["baseline_dominated"]} for f in o["floors"]],  # fmt: skip
+        "floors": [
+            {"floor": f["floor"], "wear_reduction": f["wear_reduction"], "baseline_dominated": f["baseline_dominated"]}
+            for f in o["floors"]
+        ],  # fmt: skip
         "envelope_band": env,
         "tolerance_levels": tol,
         "elasticity_ranking": m.r["elasticity"]["ranking"],
@@ -398,8 +402,10 @@ def _physical_study_statements(m: _Mode) -> list:
     s = _mode_summary(m)
     rep = s["representative"]
     if rep is None:
-        return [f"Re-optimised with the paper's objectives and constraints, the physical leg's merged front holds "
-                f"{s['front_size']} designs and none has a gait error f1 <= 1, so there is no representative."]
+        return [
+            f"Re-optimised with the paper's objectives and constraints, the physical leg's merged front holds "
+            f"{s['front_size']} designs and none has a gait error f1 <= 1, so there is no representative."
+        ]
     ch = rep["changes"]
     out = [
         f"Re-optimised with the paper's objectives and constraints, the physical leg's merged front holds "
@@ -410,8 +416,9 @@ def _physical_study_statements(m: _Mode) -> list:
     ]  # fmt: skip
     band = s["envelope_band"].get("representative")
     if band:
-        out.append(f"Its wear reduction stays within {_pct(band[0])} to {_pct(band[1])} over the speed x load "
-                   "envelope.")
+        out.append(
+            f"Its wear reduction stays within {_pct(band[0])} to {_pct(band[1])} over the speed x load envelope."
+        )
     level = _level(m, "representative", SIGMA_1)
     if level:
         out.append(f"Under σ = 1 % manufacturing errors, {_pct(level['feasible_fraction'])} of the builds stay within "
@@ -464,45 +471,60 @@ def paper_errors(entries: list, findings: dict) -> list:
     for e in sorted(entries, key=lambda e: e["id"] not in first):  # stable: otherwise in the order of the claims
         if e["verdict"] != "paper is wrong":
             continue
-        cid, value, spec = e["id"], e["linkwear"], e["format"]
-        if cid == "assembly_mode":
-            p, b = modes["paper"]["jansen"], modes["strandbeest"]["jansen"]
-            duty, step = by_id["jansen_duty"], by_id["jansen_step"]
-            out.append(
-                "The leg the paper analyses is not Jansen's physical Strandbeest leg. The same link lengths close in "
-                "more than one way, and the paper's numbers belong to another assembly mode of them, with the b-d-e "
-                f"rocker triangle folded below the line J1-G: there linkwear finds a duty of {p['duty']:.3f} and a "
-                f"step of {p['step_mm']:.1f} mm (the paper: {duty['paper']:.3f} and {step['paper']:.1f} mm). As the "
-                f"physical leg the same lengths walk with a duty of {b['duty']:.3f} and a step of {b['step_mm']:.1f} "
-                "mm.")  # fmt: skip
-        elif cid == "paper_design_physical":
-            failure = modes["strandbeest"]["paper_design_failure"]
-            out.append(
-                "The paper calls its optimised lengths a Jansen-type leg, but they do not assemble as the physical "
-                "leg" + (f": {failure_detail(failure)}." if failure else ".")
-                + " They make a leg only in the paper's own assembly mode.")  # fmt: skip
-        elif cid == "cond_max":
-            out.append(
-                f"The paper says every crank angle is well-conditioned, cond(Φ_qᵀ) < {e['paper']:g}; linkwear finds "
-                f"up to {_text(value, '.4g')} (SI units). Such a bound depends on the units and the formulation, so "
-                "it says little about the mechanism.")  # fmt: skip
-        elif cid == "energy_torque":
-            out.append(
-                "The paper's 'independent' energy-method check of the crank torque is the same identity as the "
-                f"multiplier torque, so their agreement (linkwear: {_text(value, '.1e')}) checks bookkeeping, not "
-                "physics." + (f" {e['note']}" if e.get("note") else ""))  # fmt: skip
-        elif cid == "k_assembly":
-            breaks = {"neither": "neither sign does"}.get(value, f"only k {value} does") if value else "n/a"
-            out.append(f"The paper says that changing k by {e['paper']} breaks assembly; {breaks} (linkwear, at "
-                       "Jansen).")  # fmt: skip
-        elif cid == "jansen_ripple":
-            out.append(
-                f"The paper's Jansen velocity ripple, {_text(e['paper'], spec)}, comes from a crank-angle grid that "
-                f"counts its end point twice; on a periodic grid linkwear finds {_text(value, spec)}.")  # fmt: skip
-        else:
-            out.append(f"{e['claim']}: the paper {_text(e['paper'], spec)}, linkwear {_text(value, spec)}. "
-                       f"{e.get('problem') or ''}".strip())  # fmt: skip
+        out.append(_paper_error(e, by_id, modes))
     return out
+
+
+def _paper_error(e: dict, by_id: dict, modes: dict) -> str:
+    """The sentence(s) of :func:`paper_errors` for one claim judged "paper is wrong"."""
+    cid, value, spec = e["id"], e["linkwear"], e["format"]
+    if cid == "assembly_mode":
+        p, b = modes["paper"]["jansen"], modes["strandbeest"]["jansen"]
+        duty, step = by_id["jansen_duty"], by_id["jansen_step"]
+        return (
+            "The leg the paper analyses is not Jansen's physical Strandbeest leg. The same link lengths close in "
+            "more than one way, and the paper's numbers belong to another assembly mode of them, with the b-d-e "
+            f"rocker triangle folded below the line J1-G: there linkwear finds a duty of {p['duty']:.3f} and a "
+            f"step of {p['step_mm']:.1f} mm (the paper: {duty['paper']:.3f} and {step['paper']:.1f} mm). As the "
+            f"physical leg the same lengths walk with a duty of {b['duty']:.3f} and a step of {b['step_mm']:.1f} "
+            "mm."
+        )
+    if cid == "paper_design_physical":
+        failure = modes["strandbeest"]["paper_design_failure"]
+        return (
+            "The paper calls its optimised lengths a Jansen-type leg, but they do not assemble as the physical "
+            "leg"
+            + (f": {failure_detail(failure)}." if failure else ".")
+            + " They make a leg only in the paper's own assembly mode."
+        )
+    return _claim_error(e, cid, value, spec)
+
+
+def _claim_error(e: dict, cid: str, value, spec) -> str:
+    """The sentence of :func:`paper_errors` for a claim other than the assembly-mode ones."""
+    if cid == "cond_max":
+        return (
+            f"The paper says every crank angle is well-conditioned, cond(Φ_qᵀ) < {e['paper']:g}; linkwear finds "
+            f"up to {_text(value, '.4g')} (SI units). Such a bound depends on the units and the formulation, so "
+            "it says little about the mechanism."
+        )
+    if cid == "energy_torque":
+        return (
+            "The paper's 'independent' energy-method check of the crank torque is the same identity as the "
+            f"multiplier torque, so their agreement (linkwear: {_text(value, '.1e')}) checks bookkeeping, not "
+            "physics." + (f" {e['note']}" if e.get("note") else "")
+        )
+    if cid == "k_assembly":
+        breaks = {"neither": "neither sign does"}.get(value, f"only k {value} does") if value else "n/a"
+        return f"The paper says that changing k by {e['paper']} breaks assembly; {breaks} (linkwear, at Jansen)."
+    if cid == "jansen_ripple":
+        return (
+            f"The paper's Jansen velocity ripple, {_text(e['paper'], spec)}, comes from a crank-angle grid that "
+            f"counts its end point twice; on a periodic grid linkwear finds {_text(value, spec)}."
+        )
+    return (
+        f"{e['claim']}: the paper {_text(e['paper'], spec)}, linkwear {_text(value, spec)}. {e.get('problem') or ''}"
+    ).strip()
 
 
 def paper_mode_statements(entries: list) -> list:

@@ -123,9 +123,23 @@ def draw_errors(seed: int, sigmas: np.ndarray, builds: int, n_var: int) -> tuple
     return sigmas[:, None, None] * eps, seeds
 
 
-def tolerance(mech, design, baseline, *, variables=None, sigmas_pct=DEFAULT_SIGMAS_PCT, builds=DEFAULT_BUILDS,
-              seed=0, floor=DEFAULT_FLOOR, assembly=None, settings=None, wear="mean", executor=None,
-              checkpoint=None, progress=True) -> ToleranceResult:  # fmt: skip
+def tolerance(
+    mech,
+    design,
+    baseline,
+    *,
+    variables=None,
+    sigmas_pct=DEFAULT_SIGMAS_PCT,
+    builds=DEFAULT_BUILDS,
+    seed=0,
+    floor=DEFAULT_FLOOR,
+    assembly=None,
+    settings=None,
+    wear="mean",
+    executor=None,
+    checkpoint=None,
+    progress=True,
+) -> ToleranceResult:
     """Monte Carlo of manufacturing errors on ``design``'s links, against ``baseline``.
 
     A build is feasible when it assembles and its step, clearance and duty are each >= ``floor`` x the
@@ -146,27 +160,62 @@ def tolerance(mech, design, baseline, *, variables=None, sigmas_pct=DEFAULT_SIGM
     names, sigmas = check_variables(mech, variables), check_sigmas(sigmas_pct)
     check_wear_form(wear)
     _check_counts(builds, floor)
-    ref = require_assembles(mech, {"design": design, "baseline": baseline}, assembly=assembly, settings=settings,
-                            executor=executor)  # fmt: skip
+    ref = require_assembles(
+        mech, {"design": design, "baseline": baseline}, assembly=assembly, settings=settings, executor=executor
+    )
     errors, seeds = draw_errors(seed, sigmas, builds, len(names))
-    idx = [mech.length_names.index(n) for n in names]
-    lengths = np.repeat(np.asarray(design, dtype=float)[None, None, :], builds, axis=1).repeat(sigmas.size, 0)
-    lengths[..., idx] *= 1.0 + errors
+    lengths = _built_lengths(mech, design, names, errors)
     label = "tolerance" if progress else None
-    out = evaluate_blocks(mech, lengths.reshape(-1, mech.n_lengths), assembly=assembly, settings=settings,
-                          executor=executor, checkpoint=checkpoint, label=label)  # fmt: skip
-    shape = (sigmas.size, builds)
+    out = evaluate_blocks(
+        mech,
+        lengths.reshape(-1, mech.n_lengths),
+        assembly=assembly,
+        settings=settings,
+        executor=executor,
+        checkpoint=checkpoint,
+        label=label,
+    )
+    drawn = {"names": names, "sigmas": sigmas, "seed": seed, "level_seeds": seeds, "errors": errors}
+    return _tolerance_result(out, ref, drawn, lengths=lengths, floor=floor, wear=wear)
+
+
+def _built_lengths(mech, design, names: list, errors: np.ndarray) -> np.ndarray:
+    """Every build's link lengths [m], shape (n_level, builds, n_length): ``design`` with ``names`` scaled by
+    1 + ``errors``."""
+    n_level, builds = errors.shape[:2]
+    idx = [mech.length_names.index(n) for n in names]
+    lengths = np.repeat(np.asarray(design, dtype=float)[None, None, :], builds, axis=1).repeat(n_level, 0)
+    lengths[..., idx] *= 1.0 + errors
+    return lengths
+
+
+def _tolerance_result(out: dict, ref: dict, drawn: dict, *, lengths, floor, wear) -> ToleranceResult:
+    """The ToleranceResult of the builds' evaluation ``out``, the nominal and baseline summaries ``ref`` and the
+    drawn errors ``drawn`` (names, sigmas, seed, level_seeds, errors)."""
+    shape = lengths.shape[:2]
     base_gait, nominal_gait = _gait(ref["baseline"]), _gait(ref["design"])
     metrics = {k: out[k].reshape(shape) for k in ("assembles", "step", "clearance", "duty")}
     return ToleranceResult(
-        names=names, sigmas=sigmas, seed=int(seed), level_seeds=seeds, floor=float(floor), errors=errors,
-        lengths=lengths, assembles=metrics["assembles"],
-        feasible=_meets(metrics, base_gait, floor) & metrics["assembles"], wear=total_wear(out, wear).reshape(shape),
-        step=metrics["step"], clearance=metrics["clearance"], duty=metrics["duty"],
-        wear_baseline=float(total_wear(ref["baseline"], wear)), wear_nominal=float(total_wear(ref["design"], wear)),
-        baseline_gait=base_gait, nominal_gait=nominal_gait,
-        nominal_feasible=bool(_meets(nominal_gait, base_gait, floor)), wear_form=wear,
-    )  # fmt: skip
+        names=drawn["names"],
+        sigmas=drawn["sigmas"],
+        seed=int(drawn["seed"]),
+        level_seeds=drawn["level_seeds"],
+        floor=float(floor),
+        errors=drawn["errors"],
+        lengths=lengths,
+        assembles=metrics["assembles"],
+        feasible=_meets(metrics, base_gait, floor) & metrics["assembles"],
+        wear=total_wear(out, wear).reshape(shape),
+        step=metrics["step"],
+        clearance=metrics["clearance"],
+        duty=metrics["duty"],
+        wear_baseline=float(total_wear(ref["baseline"], wear)),
+        wear_nominal=float(total_wear(ref["design"], wear)),
+        baseline_gait=base_gait,
+        nominal_gait=nominal_gait,
+        nominal_feasible=bool(_meets(nominal_gait, base_gait, floor)),
+        wear_form=wear,
+    )
 
 
 def _gait(summary: dict) -> dict:
