@@ -518,54 +518,60 @@ def paper_errors(entries: list, findings: dict) -> list:
     for e in sorted(entries, key=lambda e: e["id"] not in first):  # stable: otherwise in the order of the claims
         if e["verdict"] != "paper is wrong":
             continue
-        cid, value, spec = e["id"], e["linkwear"], e["format"]
-        if cid == "assembly_mode":
-            p, b = modes["paper"]["jansen"], modes["strandbeest"]["jansen"]
-            duty, step = by_id["jansen_duty"], by_id["jansen_step"]
-            out.append(
-                "The leg the paper analyses is not Jansen's physical Strandbeest leg. The same link lengths close in "
-                "more than one way, and the paper's numbers belong to another assembly mode of them, with the b-d-e "
-                f"rocker triangle folded below the line J1-G: there linkwear finds a duty of {p['duty']:.3f} and a "
-                f"step of {p['step_mm']:.1f} mm (the paper: {duty['paper']:.3f} and {step['paper']:.1f} mm). As the "
-                f"physical leg the same lengths walk with a duty of {b['duty']:.3f} and a step of {b['step_mm']:.1f} "
-                "mm."
-            )
-        elif cid == "paper_design_physical":
-            failure = modes["strandbeest"]["paper_design_failure"]
-            out.append(
-                "The paper calls its optimised lengths a Jansen-type leg, but they do not assemble as the physical "
-                "leg"
-                + (f": {failure_detail(failure)}." if failure else ".")
-                + " They make a leg only in the paper's own assembly mode."
-            )
-        elif cid == "cond_max":
-            out.append(
-                f"The paper says every crank angle is well-conditioned, cond(Φ_qᵀ) < {e['paper']:g}; linkwear finds "
-                f"up to {_text(value, '.4g')} (SI units). Such a bound depends on the units and the formulation, so "
-                "it says little about the mechanism."
-            )
-        elif cid == "energy_torque":
-            out.append(
-                "The paper's 'independent' energy-method check of the crank torque is the same identity as the "
-                f"multiplier torque, so their agreement (linkwear: {_text(value, '.1e')}) checks bookkeeping, not "
-                "physics." + (f" {e['note']}" if e.get("note") else "")
-            )
-        elif cid == "k_assembly":
-            breaks = {"neither": "neither sign does"}.get(value, f"only k {value} does") if value else "n/a"
-            out.append(
-                f"The paper says that changing k by {e['paper']} breaks assembly; {breaks} (linkwear, at Jansen)."
-            )
-        elif cid == "jansen_ripple":
-            out.append(
-                f"The paper's Jansen velocity ripple, {_text(e['paper'], spec)}, comes from a crank-angle grid that "
-                f"counts its end point twice; on a periodic grid linkwear finds {_text(value, spec)}."
-            )
-        else:
-            out.append(
-                f"{e['claim']}: the paper {_text(e['paper'], spec)}, linkwear {_text(value, spec)}. "
-                f"{e.get('problem') or ''}".strip()
-            )
+        out.append(_paper_error(e, by_id, modes))
     return out
+
+
+def _paper_error(e: dict, by_id: dict, modes: dict) -> str:
+    """The sentence(s) of :func:`paper_errors` for one claim judged "paper is wrong"."""
+    cid, value, spec = e["id"], e["linkwear"], e["format"]
+    if cid == "assembly_mode":
+        p, b = modes["paper"]["jansen"], modes["strandbeest"]["jansen"]
+        duty, step = by_id["jansen_duty"], by_id["jansen_step"]
+        return (
+            "The leg the paper analyses is not Jansen's physical Strandbeest leg. The same link lengths close in "
+            "more than one way, and the paper's numbers belong to another assembly mode of them, with the b-d-e "
+            f"rocker triangle folded below the line J1-G: there linkwear finds a duty of {p['duty']:.3f} and a "
+            f"step of {p['step_mm']:.1f} mm (the paper: {duty['paper']:.3f} and {step['paper']:.1f} mm). As the "
+            f"physical leg the same lengths walk with a duty of {b['duty']:.3f} and a step of {b['step_mm']:.1f} "
+            "mm."
+        )
+    if cid == "paper_design_physical":
+        failure = modes["strandbeest"]["paper_design_failure"]
+        return (
+            "The paper calls its optimised lengths a Jansen-type leg, but they do not assemble as the physical "
+            "leg"
+            + (f": {failure_detail(failure)}." if failure else ".")
+            + " They make a leg only in the paper's own assembly mode."
+        )
+    return _claim_error(e, cid, value, spec)
+
+
+def _claim_error(e: dict, cid: str, value, spec) -> str:
+    """The sentence of :func:`paper_errors` for a claim other than the assembly-mode ones."""
+    if cid == "cond_max":
+        return (
+            f"The paper says every crank angle is well-conditioned, cond(Φ_qᵀ) < {e['paper']:g}; linkwear finds "
+            f"up to {_text(value, '.4g')} (SI units). Such a bound depends on the units and the formulation, so "
+            "it says little about the mechanism."
+        )
+    if cid == "energy_torque":
+        return (
+            "The paper's 'independent' energy-method check of the crank torque is the same identity as the "
+            f"multiplier torque, so their agreement (linkwear: {_text(value, '.1e')}) checks bookkeeping, not "
+            "physics." + (f" {e['note']}" if e.get("note") else "")
+        )
+    if cid == "k_assembly":
+        breaks = {"neither": "neither sign does"}.get(value, f"only k {value} does") if value else "n/a"
+        return f"The paper says that changing k by {e['paper']} breaks assembly; {breaks} (linkwear, at Jansen)."
+    if cid == "jansen_ripple":
+        return (
+            f"The paper's Jansen velocity ripple, {_text(e['paper'], spec)}, comes from a crank-angle grid that "
+            f"counts its end point twice; on a periodic grid linkwear finds {_text(value, spec)}."
+        )
+    return (
+        f"{e['claim']}: the paper {_text(e['paper'], spec)}, linkwear {_text(value, spec)}. {e.get('problem') or ''}"
+    ).strip()
 
 
 def paper_mode_statements(entries: list) -> list:

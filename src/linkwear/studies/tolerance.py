@@ -164,9 +164,7 @@ def tolerance(
         mech, {"design": design, "baseline": baseline}, assembly=assembly, settings=settings, executor=executor
     )
     errors, seeds = draw_errors(seed, sigmas, builds, len(names))
-    idx = [mech.length_names.index(n) for n in names]
-    lengths = np.repeat(np.asarray(design, dtype=float)[None, None, :], builds, axis=1).repeat(sigmas.size, 0)
-    lengths[..., idx] *= 1.0 + errors
+    lengths = _built_lengths(mech, design, names, errors)
     label = "tolerance" if progress else None
     out = evaluate_blocks(
         mech,
@@ -177,16 +175,33 @@ def tolerance(
         checkpoint=checkpoint,
         label=label,
     )
-    shape = (sigmas.size, builds)
+    drawn = {"names": names, "sigmas": sigmas, "seed": seed, "level_seeds": seeds, "errors": errors}
+    return _tolerance_result(out, ref, drawn, lengths=lengths, floor=floor, wear=wear)
+
+
+def _built_lengths(mech, design, names: list, errors: np.ndarray) -> np.ndarray:
+    """Every build's link lengths [m], shape (n_level, builds, n_length): ``design`` with ``names`` scaled by
+    1 + ``errors``."""
+    n_level, builds = errors.shape[:2]
+    idx = [mech.length_names.index(n) for n in names]
+    lengths = np.repeat(np.asarray(design, dtype=float)[None, None, :], builds, axis=1).repeat(n_level, 0)
+    lengths[..., idx] *= 1.0 + errors
+    return lengths
+
+
+def _tolerance_result(out: dict, ref: dict, drawn: dict, *, lengths, floor, wear) -> ToleranceResult:
+    """The ToleranceResult of the builds' evaluation ``out``, the nominal and baseline summaries ``ref`` and the
+    drawn errors ``drawn`` (names, sigmas, seed, level_seeds, errors)."""
+    shape = lengths.shape[:2]
     base_gait, nominal_gait = _gait(ref["baseline"]), _gait(ref["design"])
     metrics = {k: out[k].reshape(shape) for k in ("assembles", "step", "clearance", "duty")}
     return ToleranceResult(
-        names=names,
-        sigmas=sigmas,
-        seed=int(seed),
-        level_seeds=seeds,
+        names=drawn["names"],
+        sigmas=drawn["sigmas"],
+        seed=int(drawn["seed"]),
+        level_seeds=drawn["level_seeds"],
         floor=float(floor),
-        errors=errors,
+        errors=drawn["errors"],
         lengths=lengths,
         assembles=metrics["assembles"],
         feasible=_meets(metrics, base_gait, floor) & metrics["assembles"],
