@@ -731,18 +731,7 @@ _DENSE_FIELDS = (
 )
 
 
-FAST_TRACES = (
-    "step_margin",
-    "pos",
-    "vel",
-    "stance",
-    "pin_force",
-    "crank_torque",
-    "energy_torque",
-    "ill",
-    "transmission_angle",
-    "pressure_velocity",
-)
+FAST_TRACES = tuple(name for name in TRACES if name != "cond")
 """The traces the fast path gives (cond is the dense path's alone)."""
 
 

@@ -469,28 +469,22 @@ def _assembly_edges(mech, lengths, assembly, settings, summary, trace):
             trace[name][~ok] = False if trace[name].dtype == bool else np.nan
 
 
+def _positions_args(mech, lengths, assembly, theta) -> tuple:
+    """The arguments that the positions kernels (:mod:`linkwear.fast_batch` margin kernels) take first."""
+    plan = make_plan(mech, assembly)
+    ground, radius, steps = design_parameters(mech, lengths)
+    i, f = plan.ints, plan.floats
+    tables = (i["ground"], i["crank"], f["crank"], i["step_kind"], i["step_p"], f["step_sign"])
+    return (theta, _lanes_last(ground), radius, _lanes_last(steps)) + tables
+
+
 def _grid_margins(mech, lengths, assembly, theta):
     """Every step's margin at each grid angle, shape (n_design, n_theta, n_step) [-], as
     :attr:`linkwear.kinematics.Kinematics.step_margin`, from the compiled positions kernel."""
     from . import fast_batch
 
-    plan = make_plan(mech, assembly)
-    ground, radius, steps = design_parameters(mech, lengths)
-    i, f = plan.ints, plan.floats
     out = np.empty((lengths.shape[0], theta.size, len(mech.steps)))
-    args = (
-        theta,
-        _lanes_last(ground),
-        radius,
-        _lanes_last(steps),
-        i["ground"],
-        i["crank"],
-        f["crank"],
-        i["step_kind"],
-        i["step_p"],
-        f["step_sign"],
-        out,
-    )
+    args = _positions_args(mech, lengths, assembly, theta) + (out,)
     _run_threads(fast_batch.step_margin_kernel, args, lengths.shape[0], ("the step-margin kernel", MARGIN_SECONDS))
     return out
 
@@ -599,26 +593,10 @@ def assembly_margin(mech: Mechanism, lengths: np.ndarray, assembly: str, angles:
     """
     from . import fast_batch
 
-    plan = make_plan(mech, assembly)
-    ground, radius, steps = design_parameters(mech, lengths)
     n_design = lengths.shape[0]
     ok, margin = np.zeros(n_design, dtype=np.bool_), np.full(n_design, np.nan)
-    i, f = plan.ints, plan.floats
     theta = 2.0 * np.pi * np.arange(angles) / angles
-    args = (
-        theta,
-        _lanes_last(ground),
-        radius,
-        _lanes_last(steps),
-        i["ground"],
-        i["crank"],
-        f["crank"],
-        i["step_kind"],
-        i["step_p"],
-        f["step_sign"],
-        ok,
-        margin,
-    )
+    args = _positions_args(mech, lengths, assembly, theta) + (ok, margin)
     _run_threads(fast_batch.margin_kernel, args, n_design, ("the assembly-margin kernel", MARGIN_SECONDS))
     _between_grid(mech, lengths, assembly, theta, 1.0, ok, margin)
     return ok, margin
