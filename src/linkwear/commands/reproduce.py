@@ -57,13 +57,16 @@ def cmd_reproduce(args) -> int:
     config = config_from(args)
     inputs = study_io.command_inputs(vars(args), mechanism=load_mechanism(paper.MECHANISM))
     executor = executor_from(args)
-    from ..report.paper import reproduce  # here, not at the top: every command imports this module (matplotlib)
+    # imported here, not at the top: every command imports this module, and the report imports matplotlib
+    from ..report.paper import reproduce, stage_processes
 
     with study_io.run_folder(
         args.out, command="reproduce", inputs=inputs, resume=args.resume, force=args.force, log=_log
     ):
         with executor:
-            summary = reproduce(args.out, config=config, executor=executor, resume=args.resume)
+            summary = reproduce(
+                args.out, config=config, executor=executor, resume=args.resume, processes=stage_processes(executor)
+            )
     counts = ", ".join(f"{n} {verdict}" for verdict, n in summary["verdict_counts"].items())
     out = Path(args.out)
     print(f"linkwear reproduce: {len(summary['claims'])} claims of the paper: {counts}")

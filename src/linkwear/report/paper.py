@@ -245,7 +245,13 @@ def recipe(config: RecipeConfig) -> list:
 
 
 def reproduce(
-    out, *, config: RecipeConfig | None = None, executor: Executor | None = None, resume: bool = False, stream=None
+    out,
+    *,
+    config: RecipeConfig | None = None,
+    executor: Executor | None = None,
+    resume: bool = False,
+    stream=None,
+    processes: int = 1,
 ) -> dict:
     """Run the whole recipe into ``out``; returns the summary (also ``out/summary.json``).
 
@@ -256,6 +262,9 @@ def reproduce(
     executor : Executor, opened by the caller (default: serial)
     resume : bool, skip the stages that finished with the same settings, continue unfinished ones
     stream : file for the progress lines (default stderr)
+    processes : int, worker processes for independent stages (1: one stage at a time, in this process). The
+        workers are spawned, so a script that asks for more than one must guard its top level with
+        ``if __name__ == "__main__":``; ``linkwear reproduce`` takes :func:`stage_processes`.
     """
     out = Path(out)
     config = config or RecipeConfig()
@@ -267,7 +276,7 @@ def reproduce(
         log=None,
         draw={"optimize": figures_optimize.write_figures},
     )
-    processes = stage_processes(ctx.executor)
+    processes = validate.integer("processes", processes, low=1, high=64, kind="argument")
     stages.run_stages(
         ctx,
         recipe(config),
