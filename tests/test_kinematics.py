@@ -341,9 +341,15 @@ branches = {}
 """
 
 
-def test_a_mechanism_without_steps_is_refused():
-    with pytest.raises(InvalidInputError, match=r"steps.*at least one construction step"):
-        parse_mechanism(CRANK_ONLY)
+def test_a_mechanism_without_steps_has_margin_one_on_both_paths():
+    mech = parse_mechanism(CRANK_ONLY)
+    kin = kinematics.solve(mech, mech.default_lengths()[None], "only", kinematics.crank_angles(8), OMEGA)
+    assert kin.assembles[0] and kin.margin[0] == 1.0  # nothing can fail to close, as for an attached point
+    from linkwear import Settings, evaluate
+
+    for method in ("dense", "fast"):  # the fast path hands a crank alone to the dense one
+        ev = evaluate(mech, settings=Settings(method=method, angles=16))
+        assert ev.assembles[0] and ev.margin[0] == 1.0 and ev.settings.method == "dense", method
 
 
 # ------------------------------------------------------------------------------------- transmission angle

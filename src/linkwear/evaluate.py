@@ -537,9 +537,10 @@ def resolve_method(method: str, n_design: int, angles: int) -> str:
 
 def method_as_run(mech, method: str, n_design: int, angles: int) -> str:
     """The path :func:`evaluate` takes for ``method`` on a batch of ``n_design`` designs: :func:`resolve_method`,
-    then ``"dense"`` where numba is missing or the mechanism is too large for the fast path."""
+    then ``"dense"`` where numba is missing, or the mechanism is too large for the fast path or has no construction
+    step (a crank alone: nothing for a kernel to do)."""
     method = _resolve_method(resolve_method(method, n_design, angles))
-    return "dense" if method == "fast" and _fast_too_large(mech) else method
+    return "dense" if method == "fast" and (not mech.steps or _fast_too_large(mech)) else method
 
 
 def _fast_too_large(mech) -> bool:

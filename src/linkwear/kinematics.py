@@ -70,8 +70,11 @@ class Kinematics:
         """The assembly margin, the worst step margin over the cycle, shape (n_design,) [-].
 
         Positive when the design assembles everywhere; negative otherwise, and then its size grows with how
-        badly the first failing step fails, so that an optimiser can follow it back to feasibility.
+        badly the first failing step fails, so that an optimiser can follow it back to feasibility. Without
+        construction steps (a crank alone) nothing can fail to close: 1, as for an attached point.
         """
+        if self.step_margin.shape[2] == 0:
+            return np.ones(self.step_margin.shape[0])
         return np.nanmin(self.step_margin, axis=(1, 2))
 
 

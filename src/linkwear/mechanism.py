@@ -623,8 +623,6 @@ class _Parser:
 
     def _steps(self, defined: list) -> list:
         raw_steps = self.get(self.raw, "steps", list, "steps")
-        if not raw_steps:
-            self.fail("steps", "must hold at least one construction step (a crank alone is not a linkage)")
         steps = []
         for n, table in enumerate(raw_steps):
             where = f"steps[{n}]"
