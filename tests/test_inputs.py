@@ -15,22 +15,12 @@ from linkwear.cli import main
 from linkwear.limits import total_memory
 from linkwear.mechanism import MAX_EXPR_CHARS, MAX_EXPR_DEPTH, parse_mechanism
 from linkwear.studies.designs import resolve_lengths
+from linkwear.studies.paper_claims import OPTIMISED_LENGTHS_MM
 from linkwear.units import UnitWarning, mm
 
 EXAMPLE = (Path(__file__).parents[1] / "examples" / "fourbar_leg.toml").read_text()
 DENSE = Settings(method="dense", angles=36)
-OPTIMISED = {
-    "b": 40.5,
-    "c": 48.3,
-    "d": 38.2,
-    "e": 39.7,
-    "f": 45.6,
-    "g": 29.4,
-    "h": 49.5,
-    "i": 58.5,
-    "j": 57.6,
-    "k": 56.4,
-}
+OPTIMISED = OPTIMISED_LENGTHS_MM  # the paper's optimised design [mm]
 
 
 def out_for(command, tmp_path):
