@@ -115,6 +115,19 @@ def test_the_cli_records_the_dask_backend_in_summary_json(cluster, tmp_path):
     }
 
 
+def test_a_service_ensemble_on_a_local_cluster_equals_the_serial_run_bit_for_bit(cluster):
+    """Each member's start comes from the seed and its number alone, so where it runs does not matter."""
+    from test_service_ensemble import _job
+
+    from linkwear.studies import service as ens
+
+    job = _job()
+    serial = ens.run_ensemble(job, members=3, seed=11)
+    with Executor("dask", scheduler=cluster.scheduler_address, chunk_size=1) as ex:
+        remote = ens.run_ensemble(job, members=3, seed=11, executor=ex)
+    assert json.dumps(remote) == json.dumps(serial)
+
+
 # ------------------------------------------------------------------------- unreachable scheduler addresses
 def _closed_port() -> int:
     """A loopback port that nothing listens on (bound, then released)."""
@@ -140,6 +153,7 @@ STUDY_COMMANDS = [
     ["sensitivity", "sobol", "--quick"],
     ["tolerance", "--quick", "--design", "b=40"],
     ["reproduce", "--quick"],
+    ["service", "--assembly", "paper", "--pin", "G (c-ground)", "--max-cycles", "1", "--ensemble", "1"],
 ]
 
 

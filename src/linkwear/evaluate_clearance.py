@@ -813,6 +813,34 @@ def simulate_clearance(
     mech = load_mechanism(mechanism) if isinstance(mechanism, str) else mechanism
     settings = Settings(method="dense") if settings is None else settings
     law = ClearanceSettings() if law is None else law
+    start = prepare(mech, lengths, pins, assembly, settings, law, foot_load)
+    ev, chosen, system, kernel = start.evaluation, start.chosen, start.system, cl.compiled()
+    began = time.perf_counter()
+    run = integrate(system, start.y0, law, settings.omega, law.cycles * start.model.period, progress)
+    wall = time.perf_counter() - began
+    ideal = ev.pin_force[0][:, list(chosen)]
+    ideal_wear = ev.wear_exact[0][list(chosen)]
+    return _result(mech, ev, chosen, settings, law, system, kernel, run, ideal, ideal_wear, wall)
+
+
+@dataclass(frozen=True)
+class Start:
+    """Where a clearance-joint run starts (:func:`prepare`): the ideal evaluation, the rigid model, the clearance
+    pins' numbers (in pin order), the system and its initial state."""
+
+    evaluation: object
+    model: RigidModel
+    chosen: tuple
+    system: System
+    y0: np.ndarray
+
+
+def prepare(mech, lengths, pins, assembly, settings: Settings, law: ClearanceSettings, foot_load=None) -> Start:
+    """Evaluate the ideal design, build the clearance-joint system and its start (journals offset as ``law``
+    says), and compile (or load) what the solver needs, saying so if it takes a while.
+
+    Raises InvalidInputError for a bad pin, AssemblyError if the design does not assemble.
+    """
     chosen = tuple(sorted(pin_numbers(mech, pins)))  # the kernel numbers clearance joints in pin order
     load = None if foot_load is None else np.asarray(foot_load, float)[None]
     ev = evaluate(mech, lengths, assembly=assembly, settings=settings, foot_load=load)
@@ -822,14 +850,8 @@ def simulate_clearance(
     radius = settings.pin_radius if law.journal_radius is None else law.journal_radius
     system = build_system(model, chosen, law, radius)
     y0 = _start(system, initial_state(model, system), law)
-    kernel = cl.compiled()
-    _warm(system, kernel, y0, law.solver)
-    start = time.perf_counter()
-    run = integrate(system, y0, law, settings.omega, law.cycles * model.period, progress)
-    wall = time.perf_counter() - start
-    ideal = ev.pin_force[0][:, list(chosen)]
-    ideal_wear = ev.wear_exact[0][list(chosen)]
-    return _result(mech, ev, chosen, settings, law, system, kernel, run, ideal, ideal_wear, wall)
+    _warm(system, cl.compiled(), y0, law.solver)
+    return Start(evaluation=ev, model=model, chosen=chosen, system=system, y0=y0)
 
 
 def _warm(system: System, kernel, y0, solver: str = "dopri5"):

@@ -24,11 +24,14 @@ import numpy as np
 from . import clearance as cl
 from . import evaluate_clearance as ec
 from . import validate
-from .evaluate import Settings, evaluate
+from .evaluate import Settings
 from .mechanism import load_mechanism
-from .rigid import rigid_model
 
 PROFILES = ("local", "uniform")
+SCHEMES = ("trapezoid", "euler")
+"""How a block's wear is extrapolated over its cycles: ``euler`` at the rate measured at the block's start;
+``trapezoid`` (default) the same, then corrected, once the next block has measured the rate at the profile the
+block led to, to the mean of the two rates (a second-order predictor-corrector at no extra integration)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -41,11 +44,18 @@ class ServiceSettings:
         (default 0.5 mm)
     max_cycles : float, or None: service ends after this many cycles at the latest
     cycles_per_block : float, crank cycles integrated per block (default 1)
-    max_growth : float [-], the largest change of any local clearance per block, as a fraction of it (0.05)
+    max_growth : float [-], the largest change of any local clearance per block, as a fraction of it (0.1)
     profile : ``"local"`` (default: the wear deepens the bearing where it falls) or ``"uniform"`` (it grows the
         clearance evenly, the common assumption)
     wear : bool, False: no wear (the loop then is one long clearance-joint run)
     max_blocks : int, a bound on the blocks (default 10 000)
+    scheme : ``"trapezoid"`` (default) or ``"euler"``, see :data:`SCHEMES`
+    rate_tolerance : float [-], the block-size controller's target: where the wear rate of the busiest bin
+        changed from one block to the next by a larger fraction, the next block is shorter (and longer where it
+        changed less), in proportion to the square root of the ratio, within a factor of 0.2 to 2 per block and
+        never longer than ``max_growth`` allows (default 0.1)
+    first_growth : float [-], the first block may grow the clearance by this fraction of ``max_growth`` (0.1):
+        a new joint's wear first spreads over a wide arc, then settles into a pocket
     spread : float [rad], the wear of one instant is spread over the bearing with a Gaussian of this standard
         deviation (default 1.5°, about the half-width of the Hertz contact patch of a loaded steel pin), so the
         profile stays smooth where the contact slides across it; the volume is kept exactly
@@ -54,11 +64,14 @@ class ServiceSettings:
     limit: float = 0.5e-3
     max_cycles: float | None = None
     cycles_per_block: float = 1.0
-    max_growth: float = 0.05
+    max_growth: float = 0.1
     profile: str = "local"
     wear: bool = True
     max_blocks: int = 10_000
     spread: float = math.radians(1.5)
+    scheme: str = "trapezoid"
+    rate_tolerance: float = 0.1
+    first_growth: float = 0.1
 
     def __post_init__(self):
         validate.positive("limit", self.limit, unit="m")
@@ -67,6 +80,9 @@ class ServiceSettings:
         validate.real("cycles_per_block", self.cycles_per_block, low=0.0, high=100.0, open_low=True, unit="cycles")
         validate.real("max_growth", self.max_growth, low=0.0, high=1.0, open_low=True, unit="-")
         validate.option("profile", self.profile, PROFILES)
+        validate.option("scheme", self.scheme, SCHEMES)
+        validate.real("rate_tolerance", self.rate_tolerance, low=0.0, high=10.0, open_low=True, unit="-")
+        validate.real("first_growth", self.first_growth, low=0.0, high=1.0, open_low=True, unit="-")
         validate.integer("max_blocks", self.max_blocks, low=1)
         validate.real("spread", self.spread, low=0.0, high=math.pi, unit="rad")
 
@@ -87,6 +103,9 @@ class ServiceRun:
     worn_volume : ndarray (n_pin,) [m^3], the Archard volume applied to each bearing
     bearing_length : float [m], bearing_radius : float [m]
     runs : list, each block's integration (its steps, and the carry the next block went on from)
+    ideal_peak_force : ndarray (n_pin,) [N], the ideal (clearance-free) pin's peak force, for comparison
+    first_wear : ndarray (n_pin, bins) [m^3 per cycle], the first block's wear by bearing bin (at the initial
+        clearance, before spreading), where the wear of a new joint falls
     """
 
     pins: tuple
@@ -100,6 +119,8 @@ class ServiceRun:
     bearing_length: float
     bearing_radius: float
     runs: list
+    ideal_peak_force: np.ndarray
+    first_wear: np.ndarray
 
     def removed_volume(self) -> np.ndarray:
         """The volume the profile lost, Σ_b depth_b R_B Δψ L, per pin [m^3] (equals ``worn_volume``)."""
@@ -155,43 +176,55 @@ def simulate_service(
     settings: Settings | None = None,
     law: ec.ClearanceSettings | None = None,
     service: ServiceSettings | None = None,
+    foot_load=None,
     progress=None,
 ) -> ServiceRun:
     """Run one design in service, block by block, until the clearance limit or ``service.max_cycles``.
 
     ``law.cycles`` is ignored (``service.cycles_per_block`` is integrated per block); the other arguments are
-    those of :func:`linkwear.evaluate_clearance.simulate_clearance`. ``progress(cycles, largest clearance)`` is
-    called after every block.
+    those of :func:`linkwear.evaluate_clearance.simulate_clearance` (the start: ``law.start_angle``,
+    ``start_offset`` and ``start_direction``; ``foot_load``: a walker leg's per-angle foot forces).
+    ``progress(cycles, largest clearance)`` is called after every block.
     """
     mech = load_mechanism(mechanism) if isinstance(mechanism, str) else mechanism
     settings = Settings(method="dense") if settings is None else settings
     law = ec.ClearanceSettings() if law is None else law
     service = ServiceSettings() if service is None else service
-    chosen = tuple(sorted(ec.pin_numbers(mech, pins)))
-    ev = evaluate(mech, lengths, assembly=assembly, settings=settings)
-    model = rigid_model(mech, ev.lengths[0], ev.assembly, settings, ev.stance[0], theta=law.start_angle)
+    start = ec.prepare(mech, lengths, pins, assembly, settings, law, foot_load)
     radius = settings.pin_radius if law.journal_radius is None else law.journal_radius
-    base = ec.build_system(model, chosen, law, radius)
-    state = _State(base, law, settings, service, radius + law.radial_clearance)
-    y = ec.initial_state(model, base)
+    state = _State(start.system, law, settings, service, radius + law.radial_clearance)
+    y = start.y0
     while not state.done():
         y = state.block(y)
         if progress is not None:
             progress(state.cycles, float(np.max(state.clearance_max())))
     hours = state.cycles / (settings.omega / (2.0 * math.pi)) / 3600.0
     return ServiceRun(
-        pins=tuple(mech.pins[p].name for p in chosen),
+        pins=tuple(mech.pins[p].name for p in start.chosen),
         blocks=state.blocks,
         depth=state.depth + state.uniform[:, None],
         cycles=state.cycles,
         reached_limit=bool(np.max(state.clearance_max()) >= service.limit * (1.0 - 1e-12)),
         hours=hours,
-        distance_m=float(ev.step[0]) * state.cycles,
+        distance_m=float(start.evaluation.step[0]) * state.cycles,
         worn_volume=state.volume,
         bearing_length=settings.pin_length,
         bearing_radius=radius + law.radial_clearance,
         runs=state.runs,
+        ideal_peak_force=np.max(start.evaluation.pin_force_mag[0], axis=0)[list(start.chosen)],
+        first_wear=state.first_wear,
     )
+
+
+def _next_scale(scale: float, before: np.ndarray, after: np.ndarray, tolerance: float) -> float:
+    """The block-size controller: the fraction of ``max_growth`` the next block may use, from how much the wear
+    rate of the busiest bin changed between two blocks (``before``, ``after``: per-bin rates)."""
+    top = max(float(np.max(before)), float(np.max(after)))
+    if top <= 0.0:
+        return scale
+    change = float(np.max(np.abs(after - before))) / top
+    factor = 2.0 if change == 0.0 else min(2.0, max(0.2, math.sqrt(tolerance / change)))
+    return min(1.0, scale * factor)
 
 
 class _State:
@@ -203,6 +236,7 @@ class _State:
         self.depth, self.uniform = np.zeros((n_cl, law.bins)), np.zeros(n_cl)
         self.volume = np.zeros(n_cl)
         self.cycles, self.blocks, self.runs, self.carry = 0.0, [], [], None
+        self.first_wear, self.last, self.scale = None, None, service.first_growth
         self.area = bearing_radius * (2.0 * math.pi / law.bins) * settings.pin_length  # one bin's surface [m^2]
 
     def clearance_max(self) -> np.ndarray:
@@ -221,28 +255,38 @@ class _State:
         end = start + self.service.cycles_per_block * period
         run = ec.integrate(system, y, self.law, self.settings.omega, end, carry=self.carry)
         self.carry = run.carry
-        per_cycle = self._wear_per_cycle(system, run, start)
+        per_cycle, peak = self._wear_per_cycle(system, run, start)
+        if self.last is not None:
+            rate, length = self.last  # the last block's rate, and the cycles it was extrapolated over
+            if self.service.scheme == "trapezoid":
+                self._apply((per_cycle - rate) * (0.5 * length))
+            self.scale = _next_scale(self.scale, rate, per_cycle, self.service.rate_tolerance)
         cycles = self._block_cycles(per_cycle)
-        self._apply(per_cycle, cycles)
-        self.blocks.append(self._record(per_cycle, cycles))
+        self._apply(per_cycle * cycles)
+        self.last = (per_cycle, cycles)
+        self.blocks.append({**self._record(per_cycle, cycles), "peak_contact_force_N": [float(v) for v in peak]})
         self.runs.append(run)
         self.cycles += cycles
         return run.carry.y
 
-    def _wear_per_cycle(self, system, run, start) -> np.ndarray:
+    def _wear_per_cycle(self, system, run, start) -> tuple:
         """The Archard volume per cycle of each bin (n_cl, bins) [m^3]: the solver's integral over the block,
-        spread over the bins in proportion to the binned trapezoids of k F_N |v_T| over the output points."""
+        spread over the bins in proportion to the binned trapezoids of k F_N |v_T| over the output points; and
+        each pin's peak normal contact force in the block (n_cl,) [N]."""
         kernel = cl.compiled()
         t, y, _, contact, _ = ec._steps(system, kernel, run)
         bins = ec._wear_bins(system, t, contact, self.law.bins, self.settings.wear_coefficient)
         nb = system.n_body
         first = run.segments[0].y[0, 6 * nb :]
         total = ec._integrals(y[-1, 6 * nb :] - first, bins.shape[0], self.settings.wear_coefficient)["wear"]
+        if self.first_wear is None:
+            self.first_wear = bins / self.service.cycles_per_block
         sums = bins.sum(axis=1, keepdims=True)
         share = np.divide(bins, sums, out=np.zeros_like(bins), where=sums > 0.0)
+        peak = np.max(contact[:, :, cl.C_FN], axis=0)
         if not self.service.wear:
-            return np.zeros_like(bins)
-        return spread(share, self.service.spread) * (total / self.service.cycles_per_block)[:, None]
+            return np.zeros_like(bins), peak
+        return spread(share, self.service.spread) * (total / self.service.cycles_per_block)[:, None], peak
 
     def _block_cycles(self, per_cycle) -> float:
         """Cycles the block stands for: no local clearance grows by more than max_growth of itself, none passes
@@ -255,7 +299,7 @@ class _State:
             rate = np.repeat(even, per_cycle.shape[1], axis=1)
         local = self.law.radial_clearance + self.uniform[:, None] + self.depth
         with np.errstate(divide="ignore", invalid="ignore"):
-            growth = np.where(rate > 0.0, s.max_growth * local / rate, np.inf)
+            growth = np.where(rate > 0.0, self.scale * s.max_growth * local / rate, np.inf)
             to_limit = np.where(rate > 0.0, (s.limit - local) / rate, np.inf)
         cycles = min(float(np.min(growth)), float(np.min(to_limit)))
         if not math.isfinite(cycles):  # no wear: the block is what was integrated
@@ -264,8 +308,8 @@ class _State:
             cycles = min(cycles, s.max_cycles - self.cycles)
         return max(cycles, s.cycles_per_block)
 
-    def _apply(self, per_cycle, cycles):
-        volume = per_cycle * cycles
+    def _apply(self, volume):
+        """Take ``volume`` (n_cl, bins) [m^3] from the bearings (or, in a correction, give some back)."""
         self.volume += volume.sum(axis=1)
         if self.service.profile == "local":
             self.depth += volume / self.area

@@ -29,8 +29,7 @@ PROGRESS_EVERY_S = 2.0
 
 def register(subparsers):
     """Add the ``clearance`` subcommand."""
-    from ..clearance import HYSTERESIS
-    from ..evaluate_clearance import SOLVERS, ClearanceSettings
+    from ..evaluate_clearance import ClearanceSettings
 
     d = ClearanceSettings()
     p = subparsers.add_parser(
@@ -42,11 +41,36 @@ def register(subparsers):
     )
     add_design_options(p)
     add_settings_options(p)
+    add_law_options(p)
+    p.add_argument("--cycles", type=float, default=d.cycles, metavar="N", help=f"crank cycles (default {d.cycles:g})")
+    p.add_argument("--start-angle", type=float, default=0.0, metavar="DEG", help="crank angle at t = 0 [deg]")
+    p.add_argument("--start-offset", type=float, default=0.0, metavar="FRACTION", help="journal offset / c at t = 0")
+    p.add_argument("--start-direction", type=float, default=0.0, metavar="DEG", help="its direction (bearing frame)")
+    p.add_argument("--out", metavar="DIR", help="write the figures and history.csv here")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    p.set_defaults(func=cmd_clearance)
+
+
+def add_law_options(p, *, clearance_default=None, pins_required=True):
+    """The options of the pins, their contact law and the materials (shared by ``clearance`` and ``service``):
+    --pin, --clearance, --journal-radius, --material, the law's parameters, --solver, --rtol, --bins, --walker,
+    --leg."""
+    from ..clearance import HYSTERESIS
+    from ..evaluate_clearance import SOLVERS, ClearanceSettings
+
+    d = ClearanceSettings()
     actions = {a.dest: a for a in p._actions}
     actions["mechanism"].help = "built-in name or description file: a mechanism, or a walker (see --walker)"
-    p.add_argument("--pin", action="append", required=True, metavar="NAME", help="a pin to give clearance (repeat)")
-    p.add_argument("--clearance", type=float, required=True, metavar="MM", help="radial clearance c = R_B - R_J [mm]")
-    p.add_argument("--cycles", type=float, default=d.cycles, metavar="N", help=f"crank cycles (default {d.cycles:g})")
+    p.add_argument(
+        "--pin", action="append", required=pins_required, metavar="NAME", help="a pin to give clearance (repeat)"
+    )
+    if clearance_default is None:
+        p.add_argument(
+            "--clearance", type=float, required=True, metavar="MM", help="radial clearance c = R_B - R_J [mm]"
+        )
+    else:
+        help_ = f"radial clearance c = R_B - R_J at the start [mm] (default {clearance_default:g})"
+        p.add_argument("--clearance", type=float, default=clearance_default, metavar="MM", help=help_)
     p.add_argument("--journal-radius", type=float, metavar="MM", help="journal radius R_J [mm] (default: 4)")
     p.add_argument("--material", metavar="PAIR", help=MATERIAL_HELP)
     p.add_argument("--restitution", type=float, metavar="CE", help=f"c_e in (0, 1] ({d.restitution:g})")
@@ -59,15 +83,9 @@ def register(subparsers):
     p.add_argument("--stiffness", type=float, metavar="K", help="contact stiffness [N/m^1.5] (default: from E, nu, R)")
     p.add_argument("--solver", choices=SOLVERS, default=d.solver, help=f"scipy solve_ivp method ({d.solver})")
     p.add_argument("--rtol", type=float, default=d.rtol, metavar="REL", help=f"relative tolerance ({d.rtol:g})")
-    p.add_argument("--start-angle", type=float, default=0.0, metavar="DEG", help="crank angle at t = 0 [deg]")
-    p.add_argument("--start-offset", type=float, default=0.0, metavar="FRACTION", help="journal offset / c at t = 0")
-    p.add_argument("--start-direction", type=float, default=0.0, metavar="DEG", help="its direction (bearing frame)")
     p.add_argument("--bins", type=int, default=d.bins, metavar="N", help=f"wear bins around the bearing ({d.bins})")
     p.add_argument("--walker", action="store_true", help="read MECHANISM as a walker (see linkwear verify)")
     p.add_argument("--leg", type=int, default=None, metavar="N", help="the walker's leg, under its foot forces (0)")
-    p.add_argument("--out", metavar="DIR", help="write the figures and history.csv here")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
-    p.set_defaults(func=cmd_clearance)
 
 
 def law_from(args):
@@ -79,16 +97,16 @@ def law_from(args):
     given = {"youngs": args.youngs, "poisson": args.poisson, "friction": args.friction, "restitution": args.restitution}
     values = {
         "radial_clearance": _mm("--clearance", args.clearance),
-        "cycles": args.cycles,
+        "cycles": getattr(args, "cycles", ClearanceSettings().cycles),
         "hysteresis": args.hysteresis,
         "stick_speed": args.stick_speed,
         "slip_speed": args.slip_speed,
         "solver": args.solver,
         "rtol": args.rtol,
         "bins": args.bins,
-        "start_angle": _radians(args.start_angle),
-        "start_offset": args.start_offset,
-        "start_direction": _radians(args.start_direction),
+        "start_angle": _radians(getattr(args, "start_angle", 0.0)),
+        "start_offset": getattr(args, "start_offset", 0.0),
+        "start_direction": _radians(getattr(args, "start_direction", 0.0)),
     }
     values.update(pair_overrides(getattr(args, "material", None), given)[0])
     values.update({k: given[k] for k in ("friction", "restitution") if given[k] is not None})
