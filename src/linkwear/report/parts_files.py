@@ -82,8 +82,21 @@ def label_spot(part: P.Part) -> tuple:
         height = min(height, room / (0.6 * len(part.name)))
         centre = part.holes.mean(axis=0)
     else:
-        centre = part.corners.mean(axis=0)
+        centre = _open_spot(part)
     return (*centre, max(height, 0.001))
+
+
+def _open_spot(part: P.Part) -> np.ndarray:
+    """A point of a plate far from its holes: of the corners' mean and points along the lines between corners
+    (inside the plate, which is convex): the mean if it is 4 mm clear of every hole, else the farthest."""
+    c = part.corners
+    steps = np.array([0.25, 0.5, 0.75])[:, None]
+    candidates = [c.mean(axis=0)] + [c[i] + steps * (c[j] - c[i]) for i in range(len(c)) for j in range(i + 1, len(c))]
+    points = np.vstack(candidates)
+    if len(part.holes) == 0:
+        return points[0]
+    clearance = np.min(np.linalg.norm(points[:, None] - part.holes[None], axis=-1), axis=1)
+    return points[0] if clearance[0] >= part.hole / 2 + 0.004 else points[int(np.argmax(clearance))]
 
 
 def _copies(sheet: P.Sheet):
@@ -133,7 +146,7 @@ def _svg_path(shape: list, height_mm: float) -> str:
         nxt = shape[(k + 2) % len(shape)]
         radius = float(np.hypot(nxt[0] - end[0], nxt[1] - end[1])) / (2 * math.sin(2 * math.atan(bulge)))
         words.append(f"L {at(*end[:2])}")
-        words.append(f"A {_num(radius)} {_num(radius)} 0 0 1 {at(*nxt[:2])}")
+        words.append(f"A {_num(radius)} {_num(radius)} 0 0 0 {at(*nxt[:2])}")
     return " ".join(words) + " Z"
 
 
@@ -190,7 +203,8 @@ def parts_csv(sheet: P.Sheet) -> bytes:
 
 
 # ------------------------------------------------------------------------------------------- the API
-def _check_formats(formats) -> tuple:
+def check_formats(formats) -> tuple:
+    """``formats`` checked: a non-empty list of :data:`FORMATS`, repeats dropped."""
     if isinstance(formats, str) or not isinstance(formats, (tuple, list)) or not formats:
         validate.fail("formats", "a non-empty list of " + ", ".join(FORMATS), formats)
     for item in formats:
@@ -258,7 +272,7 @@ def export_bytes(
     ------
     InvalidInputError (bad option, naming it) or AssemblyError (the design does not assemble at every angle).
     """
-    kinds = _check_formats(formats)
+    kinds = check_formats(formats)
     sheet = export_sheet(
         design,
         lengths,
@@ -272,19 +286,28 @@ def export_bytes(
         gap_mm=gap_mm,
         all_copies=all_copies,
     )
+    return sheet_files(sheet, kinds)
+
+
+def sheet_files(sheet: P.Sheet, formats=FORMATS) -> dict:
+    """``{NAME-parts.svg / .dxf (as asked), NAME-parts.csv: bytes}`` of a laid-out sheet."""
     writers = {"svg": sheet_svg, "dxf": sheet_dxf}
-    out = {f"{sheet.name}-parts.{kind}": writers[kind](sheet) for kind in kinds}
+    out = {f"{sheet.name}-parts.{kind}": writers[kind](sheet) for kind in check_formats(formats)}
     out[f"{sheet.name}-parts.csv"] = parts_csv(sheet)
     return out
 
 
-def write_export(design, out_dir, lengths=None, assembly=None, **options) -> list:
-    """Write :func:`export_bytes`'s files into the folder ``out_dir`` (made if missing), each atomically, after
-    all of them are made (bad input writes nothing); returns their paths."""
-    files = export_bytes(design, lengths, assembly, **options)
+def write_files(files: dict, out_dir) -> list:
+    """Write ``{file name: bytes}`` into the folder ``out_dir`` (made if missing), each file atomically; returns
+    the paths. Make every file first (as :func:`export_bytes` does): bad input then writes nothing."""
     paths = []
     for name, data in files.items():
         path = Path(out_dir) / name
         write_bytes(path, data)
         paths.append(path)
     return paths
+
+
+def write_export(design, out_dir, lengths=None, assembly=None, **options) -> list:
+    """Write :func:`export_bytes`'s files (same keywords) into the folder ``out_dir``; returns their paths."""
+    return write_files(export_bytes(design, lengths, assembly, **options), out_dir)
