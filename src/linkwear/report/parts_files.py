@@ -63,7 +63,8 @@ def outline(part: P.Part, offset) -> list:
     out = []
     for i in range(n):
         j = (i + 1) % n
-        turn = math.atan2(float(np.cross(normals[i], normals[j])), float(np.dot(normals[i], normals[j])))
+        (ax, ay), (bx, by) = normals[i], normals[j]
+        turn = math.atan2(float(ax * by - ay * bx), float(ax * bx + ay * by))
         turn = turn if turn > 0 else turn + 2 * math.pi  # a bar's ends turn by pi (atan2 may give -pi)
         out.append((*m_to_mm(c[i] + part.radius * normals[i]), 0.0))
         out.append((*m_to_mm(c[j] + part.radius * normals[i]), math.tan(turn / 4)))
