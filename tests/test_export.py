@@ -53,11 +53,11 @@ def dxf_parts(data: bytes) -> list:
 def _inside(point, poly) -> bool:
     """Ray casting: whether ``point`` is inside the closed polygon ``poly``."""
     x, y = point
-    inside = False
-    for (x1, y1), (x2, y2) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
-        if (y1 > y) != (y2 > y) and x < x1 + (y - y1) * (x2 - x1) / (y2 - y1):
-            inside = not inside
-    return inside
+    (x1, y1), (x2, y2) = poly.T, np.roll(poly, -1, axis=0).T
+    crosses = (y1 > y) != (y2 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        hit = crosses & (x < x1 + (y - y1) * (x2 - x1) / (y2 - y1))
+    return bool(np.count_nonzero(hit) % 2)
 
 
 def svg_parts(data: bytes) -> list:
@@ -165,7 +165,7 @@ def test_design_hole_distances_equal_link_lengths(name):
     want = expected_distances(mech, mech.default_lengths(), mech.default_assembly)
     pieces = dxf_parts(files[f"{name}-parts.dxf"])
     assert sorted(p[0] for p in pieces) == sorted(want)  # one piece per body, and the frame
-    for label, poly, holes, radii in pieces:
+    for label, _poly, holes, radii in pieces:
         assert np.allclose(radii, 1.5)
         got = _distances(holes)
         assert len(got) == len(want[label]) and np.allclose(got, want[label], atol=TOL_MM, rtol=0), label

@@ -325,7 +325,8 @@ def layout(parts, options: PartOptions, *, name: str, sheet_width_mm=600.0, gap_
         if part.width + 2 * gap > width:
             validate.fail(
                 "sheet_width_mm",
-                f"at least the length of part {part.name!r} plus two gaps ({m_to_mm(part.width + 2 * gap):.1f} mm) [mm]",
+                f"at least the length of part {part.name!r} plus two gaps "
+                f"({m_to_mm(part.width + 2 * gap):.1f} mm) [mm]",
                 sheet_width_mm,
             )
         if x + part.width + gap > width and x > gap:
