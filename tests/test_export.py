@@ -294,3 +294,12 @@ def test_command_writes_files(tmp_path, capsys):
     assert "MDF 4 mm" in (tmp_path / "klann-4-parts.csv").read_text()
     assert main(["export", "strider", "--walker", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "strider-parts.svg").is_file()
+
+
+def test_command_walker_options_and_out_file(tmp_path, capsys):
+    assert main(["export", "klann-4", "--assembly", "paper", "--out", str(tmp_path / "a")]) == 2
+    assert "'--assembly' option of export applies to a mechanism" in capsys.readouterr().err
+    (tmp_path / "file").write_text("")
+    assert main(["export", "jansen", "--out", str(tmp_path / "file")]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()

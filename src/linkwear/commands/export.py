@@ -22,7 +22,10 @@ COMMAND_FLAGS["export"] = {
 def register(subparsers):
     """Add the ``export`` subcommand."""
     p = subparsers.add_parser(
-        "export", help="write a design's or walker's parts for fabrication (DXF, SVG, parts list CSV)"
+        "export",
+        help="write a design's or walker's parts for fabrication (DXF, SVG, parts list CSV)",
+        description="MECHANISM is a built-in mechanism or description file (with the design options of "
+        "evaluate), or a built-in walker or walker file (every leg's parts, with the machine's counts).",
     )
     add_design_options(p)
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write NAME-parts.{svg,dxf,csv} into")
