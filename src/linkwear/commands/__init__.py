@@ -15,4 +15,5 @@ MODULES = (
     "clearance",
     "materials",
     "service",
+    "export",
 )
