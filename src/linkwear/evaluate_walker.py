@@ -192,11 +192,13 @@ def evaluate_walker(
     pos = [_positions(t, theta, run) for t in tracks]
     glue = method == "fast" and fast_walker.kernel("gather") is not None  # compiled data movement
     feet, foot_leg = _feet(tracks, groups, pos, glue)
+    period = _periods(groups, settings.angles)
     weight, centre = _weight(walker, tracks, groups, pos, run, glue)
-    found = None if load == "paper" else _contact(walker, groups, feet, weight, centre, run, glue)
+    centre = _repeated(centre, period)
+    found = None if load == "paper" else _contact(walker, groups, feet, weight, centre, run, period, glue)
     loads = _foot_loads(found, groups, glue)
     with fast.shared_edges():  # the legs of a track share their assembly check
-        legs = tuple(_leg_evaluation(tracks[g.track], g, f, run, traces) for g, f in zip(groups, loads, strict=True))
+        legs = _leg_evaluations(tracks, groups, loads, run, traces)
     common = dict(walker=walker, settings=run, load=load, theta=theta, tracks=tracks, groups=groups, legs=legs)
     return WalkerEvaluation(
         **common,
@@ -442,26 +444,32 @@ def _leg_moment(point_mass, pos, whole, glue: bool) -> np.ndarray:
     return leg_moment
 
 
-def _contact(walker: Walker, groups, feet, weight, centre, settings, glue: bool = False):
+def _contact(walker: Walker, groups, feet, weight, centre, settings, period, glue: bool = False):
     """The ground contact at every angle, with the drawbar resisting the direction of travel: compiled on the fast
     path, the numpy reference on the dense one (the same numbers; the dense path never waits on a compile).
 
     Where every leg occurs the same number of times c in the plane (a Strandbeest's two body sides), the copies'
     feet carry what the originals carry: the contact is solved for the originals under W / c (and D / c), which
-    balances the same equations, and copied to the copies' columns."""
+    balances the same equations, and copied to the copies' columns. A design that repeats every ``period`` steps
+    (:func:`_periods`) is solved at its first ``period`` angles alone, and the other angles take those forces on
+    the relabelled legs (:func:`_periodic_contact`)."""
     method = "compiled" if settings.method == "fast" else "numpy"
     common = dict(stiffness=walker.contact_stiffness, exponent=walker.contact_exponent, method=method)
     counts = {g.count for g in groups}
     copies = counts.pop() if len(counts) == 1 else 1
     columns = [c for g in groups for c in g.feet] if copies > 1 else list(range(feet.shape[2]))
     own, load = _columns(feet, columns, glue), weight[:, None] / copies
-    found = contact.ground_contact(own, load, centre, **common)
+    sources = _sources(groups, period, feet.shape[1], {c: n for n, c in enumerate(columns)})
+    problem = (own, load, centre, period, sources)
+    found = _periodic_contact(contact.ground_contact, problem, {}, common, glue)
     if walker.drawbar != 0.0:
         vel = _feet_velocity(own, 2.0 * np.pi / feet.shape[1], settings.omega)
-        speed = np.nanmean(contact.ground_speed(vel, found.normal), axis=1)  # the direction of travel
+        normal = _columns(found.normal, columns, glue)
+        speed = np.nanmean(contact.ground_speed(vel, normal), axis=1)  # the direction of travel
         drawbar = -np.where(speed < 0.0, -1.0, 1.0)[:, None] * walker.drawbar / copies
-        found = contact.ground_contact(own, load, centre, drawbar=drawbar, drawbar_point=walker.drawbar_point, **common)
-    return found if copies == 1 else _copied(found, groups, feet.shape[2], glue)
+        common["drawbar_point"] = walker.drawbar_point
+        found = _periodic_contact(contact.ground_contact, problem, {"drawbar": drawbar}, common, glue)
+    return found
 
 
 def _columns(array: np.ndarray, index, glue: bool) -> np.ndarray:
@@ -475,17 +483,6 @@ def _columns(array: np.ndarray, index, glue: bool) -> np.ndarray:
     out = np.empty(shape[:2] + (index.size,), dtype=array.dtype)
     fast_walker.run("columns", (flat, index, out), shape[0])
     return out.reshape(shape[:2] + (-1,) + shape[3:])
-
-
-def _copied(found, groups, n_feet: int, glue: bool = False):
-    """The contact of the original legs' feet (columns ``g.feet`` in order) on every foot, copies included."""
-    index, at = np.empty(n_feet, dtype=int), 0
-    for g in groups:
-        for columns in (g.feet, *g.copies):
-            index[list(columns)] = np.arange(at, at + len(g.feet))
-        at += len(g.feet)
-    names = ("normal", "traction", "penetration", "in_contact")
-    return dataclasses.replace(found, **{n: _columns(getattr(found, n), index, glue) for n in names})
 
 
 def _feet_velocity(feet, dtheta: float, omega: float) -> np.ndarray:
@@ -525,22 +522,144 @@ def _foot_loads_compiled(found, groups) -> list:
     return out
 
 
-def _leg_evaluation(track: Track, group: Group, load, settings, traces: bool) -> Evaluation:
-    """A group's evaluation under its feet's load (:func:`_foot_loads`; None: the paper's load), its traces at
-    shaft angles."""
+def _leg_evaluations(tracks, groups, loads, settings, traces: bool) -> tuple:
+    """Every group's evaluation (:func:`_leg_evaluation`). Groups of one track under the same load bit for bit (the
+    paper's load, or a machine that repeats: :func:`_periods`) have the same evaluation at the track's angles: it
+    is made once, and each group takes it at its own shaft angles."""
+    done, out = [], []
+    for group, load in zip(groups, loads, strict=True):
+        ev = next((e for track, other, e in done if track == group.track and _same_load(other, load)), None)
+        if ev is None:
+            ev = _leg_evaluation(tracks[group.track], load, settings, traces)
+            done.append((group.track, load, ev))
+        out.append(_at_shift(ev, group.shift))
+    return tuple(out)
+
+
+def _same_load(a, b) -> bool:
+    """Whether two foot loads (arrays or None) are the same bit for bit."""
+    if a is None or b is None:
+        return a is None and b is None
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return False
+    return np.array_equal(np.ascontiguousarray(a).view(np.uint8), np.ascontiguousarray(b).view(np.uint8))
+
+
+def _leg_evaluation(track: Track, load, settings, traces: bool) -> Evaluation:
+    """A track's evaluation under its feet's load (:func:`_foot_loads`; None: the paper's load), at its angles."""
     keep = True if traces else TORQUE_TRACES  # the machine's torque sums the legs' torque traces
-    ev = evaluate(
+    return evaluate(
         track.mechanism, track.lengths, assembly=track.assembly, settings=settings, traces=keep, foot_load=load
     )
-    if not group.shift.any():
+
+
+def _at_shift(ev: Evaluation, shift: np.ndarray) -> Evaluation:
+    """A track's evaluation with its traces at a group's shaft angles (:func:`_shifted`)."""
+    if not shift.any():
         return ev
     return dataclasses.replace(
-        ev, **{n: _shifted(getattr(ev, n), group.shift) for n in _TRACES if getattr(ev, n) is not None}
+        ev, **{n: _shifted(getattr(ev, n), shift) for n in _TRACES if getattr(ev, n) is not None}
     )
 
 
 _TRACES = ("step_margin", "pos", "vel", "stance", "pin_force", "crank_torque", "energy_torque", "cond", "ill")
 _TRACES += ("transmission_angle", "pressure_velocity", "slider_force", "slider_moment")
+
+
+# ------------------------------------------------------------------------------------------- the period
+def _periods(groups, n_theta: int) -> np.ndarray:
+    """(n_design,) int: each design's period in grid steps, the least P dividing n_theta for which moving every
+    leg on by P steps gives the same legs (on every track, the shifts of its legs, each as often as it occurs,
+    are the same numbers mod n_theta once P is added); n_theta where nothing repeats.
+
+    The machine at the shaft angle j + P is then the machine at j with its legs relabelled: the same feet, weight
+    and centre of mass. A Strandbeest of three throws 120 deg apart repeats every third of a turn."""
+    n_design = groups[0].shift.shape[0]
+    period = np.full(n_design, n_theta)
+    shifts = []  # per track, (n_design, n_leg): its legs' shifts
+    for track in sorted({g.track for g in groups}):
+        members = [g.shift % n_theta for g in groups if g.track == track for _ in range(g.count)]
+        shifts.append(np.stack(members, axis=1))
+    ordered = [np.sort(s, axis=1) for s in shifts]
+    for p in [d for d in range(n_theta - 1, 0, -1) if n_theta % d == 0]:
+        same = np.ones(n_design, dtype=bool)
+        for s, o in zip(shifts, ordered, strict=True):
+            same &= (np.sort((s + p) % n_theta, axis=1) == o).all(axis=1)
+        period = np.where(same, p, period)
+    return period
+
+
+def _sources(groups, period: np.ndarray, n_theta: int, own: dict) -> np.ndarray:
+    """(n_design, K, n_feet) int, K = n_theta / the least period: the column of the contact solved at the angles
+    j < P (``own`` maps a foot's column to its column there) whose forces foot column c carries at the angle
+    q P + j: the first foot of the group on the same track whose shift is c's group's plus q P steps (its foot
+    is where c's foot is then: the same position, the same force)."""
+    blocks = n_theta // int(period.min())
+    n_feet = sum(len(g.feet) * g.count for g in groups)
+    out = np.zeros((period.size, blocks, n_feet), dtype=np.int64)
+    for q in range(blocks):
+        for g in groups:
+            target, free = (g.shift + q * period) % n_theta, np.ones(period.size, dtype=bool)
+            for h in (h for h in groups if h.track == g.track):
+                rows = np.flatnonzero(free & (h.shift % n_theta == target))
+                free[rows] = False
+                for columns in (g.feet, *g.copies):
+                    out[rows[:, None], q, np.array(columns)[None, :]] = np.array([own[c] for c in h.feet])
+    return out
+
+
+def _repeated(values: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """values (n_design, n_theta, ...) with each design's angles from its period on those of its first period:
+    values[d, j] = values[d, j mod period[d]] (in place)."""
+    n = values.shape[1]
+    for p in np.unique(period):
+        if p < n:
+            rows = np.flatnonzero(period == p)
+            values[rows] = np.tile(values[rows, :p], (1, n // p) + (1,) * (values.ndim - 2))
+    return values
+
+
+_CONTACT_SCALARS = ("height", "pitch", "supported", "force_residual", "moment_residual", "converged")
+_CONTACT_FEET = ("normal", "traction", "penetration", "in_contact")
+
+
+def _periodic_contact(solve, problem: tuple, pull: dict, common: dict, glue: bool):
+    """The contact at every angle and on every foot column, each design solved at its first ``period`` angles
+    alone (``solve``: :func:`linkwear.contact.ground_contact`; every element is solved alone, so a design's
+    numbers do not depend on the others) and its forces carried to the other angles by ``sources``
+    (:func:`_sources`). ``problem``: own feet (n_design, n_theta, n_own, 2), weight (n_design, 1), centre,
+    period, sources; ``pull``: per-design arrays (n_design, 1) of the solve."""
+    own, load, centre, period, sources = problem
+    n_design, n_theta = own.shape[:2]
+    out = {}
+    for p in np.unique(period):
+        rows = np.flatnonzero(period == p)
+        whole = rows.size == n_design and p == n_theta
+        pick = (lambda a: a) if whole else (lambda a, r=rows, p=p: np.ascontiguousarray(a[r, :p]))
+        part = solve(pick(own), load[rows], pick(centre), **{k: v[rows] for k, v in pull.items()}, **common)
+        for name in _CONTACT_SCALARS:
+            value = getattr(part, name)
+            out.setdefault(name, np.empty((n_design, n_theta), dtype=value.dtype))
+            out[name][rows] = value if p == n_theta else np.tile(value, (1, n_theta // p))
+        for name in _CONTACT_FEET:
+            out.setdefault(name, np.empty((n_design, n_theta, sources.shape[2]), dtype=getattr(part, name).dtype))
+        _spread(part, sources[rows], rows, out, glue)
+    return contact.Contact(**out)
+
+
+def _spread(part, sources, rows, out: dict, glue: bool) -> None:
+    """out[name][rows[i], j, c] = part.name[i, j mod p, sources[i, j // p, c]] for the per-foot arrays of the
+    contact ``part`` solved at p angles (``glue``: by the compiled kernel, the same copies)."""
+    arrays = [np.ascontiguousarray(getattr(part, name)) for name in _CONTACT_FEET]
+    if glue:
+        args = (*arrays, np.ascontiguousarray(sources), rows.astype(np.int64), *(out[n] for n in _CONTACT_FEET))
+        fast_walker.run("spread", args, rows.size)
+        return
+    p, n_theta = arrays[0].shape[1], out["normal"].shape[1]
+    for q in range(n_theta // p):
+        index = np.broadcast_to(sources[:, q, None, :], (rows.size, p, sources.shape[2]))
+        for name, array in zip(_CONTACT_FEET, arrays, strict=True):
+            out[name][rows, q * p : (q + 1) * p] = np.take_along_axis(array, index, axis=2)
 
 
 # ------------------------------------------------------------------------------------------- the machine

@@ -104,9 +104,27 @@ def _g_shifted_sum(total, values, track, shift, count, start, stop):
                     total[d, j, k] = total[d, j, k] + count[g] * values[track[g], d, a, k]
 
 
+def _g_spread(
+    normal, traction, penetration, touching, source, rows, o_normal, o_traction, o_penetration, o_touching, start, stop
+):
+    """o_x[rows[i], j, c] = x[i, j mod p, source[i, j // p, c]] for i in start..stop-1, x each of the contact's
+    per-foot arrays (i, p, n_own) solved at p angles and o_x its (d, n, n_feet) at every angle."""
+    p, n = normal.shape[1], o_normal.shape[1]
+    for i in range(start, stop):
+        d = rows[i]
+        for j in range(n):
+            q, r = j // p, j % p
+            for c in range(source.shape[2]):
+                s = source[i, q, c]
+                o_normal[d, j, c] = normal[i, r, s]
+                o_traction[d, j, c] = traction[i, r, s]
+                o_penetration[d, j, c] = penetration[i, r, s]
+                o_touching[d, j, c] = touching[i, r, s]
+
+
 _KERNELS: dict = {}
 _LOCK = threading.Lock()
-_PARTS = ("gather", "columns", "loads", "whole", "moment", "shifted_sum")
+_PARTS = ("gather", "columns", "loads", "whole", "moment", "shifted_sum", "spread")
 _SECONDS = 3.0
 """About how long one of these kernels takes to compile (announced on stderr if it takes a while)."""
 
