@@ -241,3 +241,61 @@ def test_the_compiled_data_movement_gives_the_numpy_steps_numbers_bit_for_bit(mo
     ours, theirs = machine_summary(compiled), machine_summary(plain)
     for key in ours:
         assert np.array_equal(ours[key], theirs[key], equal_nan=True), key
+
+
+def _perturbed(name: str, n_design: int, seed: int = 5):
+    walker = load_walker(name)
+    base = walker.legs[0].lengths
+    return walker, base * (1.0 + 0.01 * np.random.default_rng(seed).standard_normal((n_design, base.size)))
+
+
+@pytest.mark.parametrize("method", ["fast", "dense"])
+def test_a_machine_that_repeats_solved_over_one_period_gives_every_angle_solved_alone(method, monkeypatch):
+    # strandbeest-12's three throws are 120 deg apart: at the angle j + 120 its legs stand where other legs stood
+    # at j. Its contact is solved at the first 120 angles and carried to the others on the relabelled feet, and the
+    # legs of a track under the same load are evaluated once: solving every angle and every leg gives the same
+    # to the contact solver's tolerance
+    import sys
+
+    ew = sys.modules["linkwear.evaluate_walker"]
+    walker, lengths = _perturbed("strandbeest-12", 4)
+    lengths[3, 0] *= 1.5  # a design that does not assemble: NaN feet repeat too
+    settings = Settings(angles=360, method=method, omega=walker.omega)
+    _, groups = ew._tracks(walker, lengths, ew._phases(walker, None, 4), 360)
+    assert (ew._periods(groups, 360) == 120).all()
+    short = evaluate_walker(walker, lengths, settings=settings, traces=False)
+    assert short.leg(0).wear_mean is short.leg(2).wear_mean  # one evaluation for the right track's three phases
+    monkeypatch.setattr(ew, "_periods", lambda groups, n: np.full(groups[0].shift.shape[0], n))
+    every = evaluate_walker(walker, lengths, settings=settings, traces=False)
+    assert every.leg(0).wear_mean is not every.leg(2).wear_mean
+    assert np.array_equal(short.supported, every.supported) and short.stands.sum() == 3
+    scale = np.abs(every.contact.normal[:3]).max()
+    assert np.abs(short.contact.normal[:3] - every.contact.normal[:3]).max() <= 1e-9 * scale
+    assert np.abs(short.contact.pitch[:3] - every.contact.pitch[:3]).max() <= 1e-12
+    assert np.abs(short.centre[:3] - every.centre[:3]).max() <= 1e-15
+    torque = np.abs(every.crank_torque[:3]).max()
+    assert np.abs(short.crank_torque[:3] - every.crank_torque[:3]).max() <= 1e-9 * torque
+    ours, theirs = machine_summary(short), machine_summary(every)
+    for name in ("worst_pin_wear", "machine_wear_total", "flywheel_inertia", "foot_slip", "body_bob"):
+        assert np.allclose(ours[name], theirs[name], rtol=1e-9, atol=0, equal_nan=True), name
+
+
+def test_a_design_that_does_not_repeat_leaves_the_others_numbers_alone():
+    # phases per design: the second design's legs 2 and 3 moved by 10 steps no longer repeat every 120 steps; it is
+    # solved at every angle, and the first design keeps the numbers it has alone, bit for bit
+    import sys
+
+    ew = sys.modules["linkwear.evaluate_walker"]
+    walker, lengths = _perturbed("strandbeest-6", 2)
+    base = np.array([leg.phase for leg in walker.legs])
+    phases = np.stack([base, base + np.r_[0, 0, 10, 10, 0, 0] * (2 * np.pi / 360)])
+    settings = Settings(angles=360, method="fast", omega=walker.omega)
+    _, groups = ew._tracks(walker, lengths, phases, 360)
+    assert list(ew._periods(groups, 360)) == [120, 360]
+    both = evaluate_walker(walker, lengths, phases=phases, settings=settings, traces=False)
+    alone = evaluate_walker(walker, lengths[:1], phases=phases[:1], settings=settings, traces=False)
+    for field in dataclasses.fields(alone.contact):
+        a, b = getattr(both.contact, field.name)[:1], getattr(alone.contact, field.name)
+        assert np.array_equal(a, b, equal_nan=True), field.name
+    assert np.array_equal(both.crank_torque[:1], alone.crank_torque)
+    assert np.abs(both.contact.normal.sum(axis=-1) / both.weight[:, None] - 1.0).max() <= 1e-9

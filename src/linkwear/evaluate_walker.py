@@ -14,6 +14,13 @@ a Strandbeest) get the same contact forces, so each distinct leg is evaluated on
 occurs. ``load="paper"`` evaluates every leg under the paper's stance load instead, with no contact solve: a
 one-leg walker then gives what :func:`linkwear.evaluate.evaluate` gives, bit for bit.
 
+A design whose legs, moved on by P grid steps, are the same legs again (:func:`_periods`: a Strandbeest's three
+throws 120 deg apart) is the same machine at the angle j + P as at j with its legs relabelled: its contact is
+solved at its first P angles and carried to the others (:func:`_periodic_contact`), and then the legs of one
+track carry the same loads at the track's angles, bit for bit, so the track is evaluated once for all of them
+(:func:`_leg_evaluations`; likewise under the paper's load). The numbers are those of solving every angle and
+every leg to the contact solver's tolerance.
+
 Legs are grouped over the whole batch. With per-design ``phases``, two legs may coincide for some designs and not
 for others; a batch then groups them as far as they coincide for every design, and a design's numbers can differ
 in the last bits from its evaluation alone. The walker study evaluates such designs in sub-batches of designs
