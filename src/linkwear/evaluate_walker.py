@@ -203,7 +203,7 @@ def evaluate_walker(
     weight, centre = _weight(walker, tracks, groups, pos, run, glue)
     centre = _repeated(centre, period)
     found = None if load == "paper" else _contact(walker, groups, feet, weight, centre, run, period, glue)
-    loads = _foot_loads(found, groups, glue)
+    loads = _foot_loads(found, groups, _twins(groups, period), glue)
     with fast.shared_edges():  # the legs of a track share their assembly check
         legs = _leg_evaluations(tracks, groups, loads, run, traces)
     common = dict(walker=walker, settings=run, load=load, theta=theta, tracks=tracks, groups=groups, legs=legs)
@@ -498,17 +498,32 @@ def _feet_velocity(feet, dtheta: float, omega: float) -> np.ndarray:
     return contact.feet_velocity(feet, dtheta, omega)
 
 
-def _foot_loads(found, groups, glue: bool = False) -> list:
+def _twins(groups, period: np.ndarray) -> list:
+    """For each group, the first group of its track whose shift differs from its own by whole periods in every
+    design (:func:`_periods`; itself if none comes earlier): at its track's angles its feet carry that group's
+    load bit for bit, since the contact carried to the angles past the period copies the forces of the feet that
+    stand where its feet stand (:func:`_sources`)."""
+    return [
+        next(m for m, h in enumerate(groups) if h.track == g.track and not ((g.shift - h.shift) % period).any())
+        for g in groups
+    ]
+
+
+def _foot_loads(found, groups, twins: list, glue: bool = False) -> list:
     """Each group's foot load at its track's angles, (n_design, n_theta, n_feet, 2) [N]: the ground's force on its
     first leg's feet in frame coordinates (:meth:`linkwear.contact.Contact.force_frame`, the same operations on
-    those columns alone), 0 where NaN; None for every group without a contact (the paper's load)."""
+    those columns alone), 0 where NaN; None for every group without a contact (the paper's load). A group whose
+    twin (:func:`_twins`) is another group takes that group's load, the same array."""
     if found is None:
         return [None] * len(groups)
     if glue:
-        return _foot_loads_compiled(found, groups)
+        return _foot_loads_compiled(found, groups, twins)
     s, c = np.sin(found.pitch)[..., None], np.cos(found.pitch)[..., None]
     out = []
-    for group in groups:
+    for n, group in enumerate(groups):
+        if twins[n] != n:
+            out.append(out[twins[n]])
+            continue
         columns = list(group.feet)
         traction, normal = np.take(found.traction, columns, axis=-1), np.take(found.normal, columns, axis=-1)
         force = np.stack([c * traction + s * normal, c * normal - s * traction], axis=-1)
@@ -516,12 +531,15 @@ def _foot_loads(found, groups, glue: bool = False) -> list:
     return out
 
 
-def _foot_loads_compiled(found, groups) -> list:
+def _foot_loads_compiled(found, groups, twins: list) -> list:
     """:func:`_foot_loads` by the compiled kernel (:func:`linkwear.fast_walker._g_loads`): the same numbers."""
     s, c = np.sin(found.pitch), np.cos(found.pitch)
     traction, normal = np.ascontiguousarray(found.traction), np.ascontiguousarray(found.normal)
     out = []
-    for group in groups:
+    for n, group in enumerate(groups):
+        if twins[n] != n:
+            out.append(out[twins[n]])
+            continue
         load = np.empty(s.shape + (len(group.feet), 2))
         columns, shift = np.array(group.feet, dtype=np.int64), np.ascontiguousarray(group.shift, dtype=np.int64)
         fast_walker.run("loads", (s, c, traction, normal, columns, shift, load), s.shape[0])
@@ -535,7 +553,8 @@ def _leg_evaluations(tracks, groups, loads, settings, traces: bool) -> tuple:
     is made once, and each group takes it at its own shaft angles."""
     done, out = [], []
     for group, load in zip(groups, loads, strict=True):
-        ev = next((e for track, other, e in done if track == group.track and _same_load(other, load)), None)
+        same = (e for track, other, e in done if track == group.track and (other is load or _same_load(other, load)))
+        ev = next(same, None)
         if ev is None:
             ev = _leg_evaluation(tracks[group.track], load, settings, traces)
             done.append((group.track, load, ev))
