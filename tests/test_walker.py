@@ -265,6 +265,15 @@ def test_a_machine_that_repeats_solved_over_one_period_gives_every_angle_solved_
     assert (ew._periods(groups, 360) == 120).all()
     short = evaluate_walker(walker, lengths, settings=settings, traces=False)
     assert short.leg(0).wear_mean is short.leg(2).wear_mean  # one evaluation for the right track's three phases
+    twins = ew._twins(short.groups, ew._periods(short.groups, 360))
+    assert sorted(set(twins)) == [0, 1]  # a right and a left leg stand for the others
+    from linkwear import fast_walker
+
+    compiled = fast_walker.kernel("loads") is not None
+    for glue in (False, True) if compiled else (False,):  # the loads a twin takes are its own feet's, bit for bit
+        own = ew._foot_loads(short.contact, short.groups, list(range(len(twins))), glue)
+        taken = ew._foot_loads(short.contact, short.groups, twins, glue)
+        assert all(np.array_equal(x.view(np.uint8), y.view(np.uint8)) for x, y in zip(own, taken, strict=True))
     monkeypatch.setattr(ew, "_periods", lambda groups, n: np.full(groups[0].shift.shape[0], n))
     every = evaluate_walker(walker, lengths, settings=settings, traces=False)
     assert every.leg(0).wear_mean is not every.leg(2).wear_mean
