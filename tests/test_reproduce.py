@@ -261,7 +261,8 @@ def test_every_figure_is_legible(quick, summary):
 
 def test_expected_findings_are_notes_not_errors(quick):
     err = (quick.parent / "reproduce-quick.stderr").read_text(encoding="utf-8")
-    assert "[21/21] report" in err, "the progress lines were captured"
+    n = len(recipe_paper.recipe(paper.RecipeConfig.quick_settings()))
+    assert f"[{n}/{n}] report" in err, "the progress lines were captured"
     # the paper's optimised lengths are not a physical leg: a finding, said once, as a note
     notes = [ln for ln in err.splitlines() if "do not assemble" in ln]
     assert len(notes) == 2, notes  # the evaluation, and the drawing of both modes
@@ -505,3 +506,55 @@ def test_out_must_be_a_folder(tmp_path, capsys):
     path.write_text("not a folder")
     assert main(["reproduce", "--quick", "--out", str(path)]) == 2
     assert "must name a folder" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------- the companion clearance study
+def test_the_companion_study_judges_every_claim_of_its_abstract(quick, summary):
+    from linkwear.studies import companion
+
+    c = summary["companion"]
+    modes = summary["settings"]["companion_modes"]
+    assert len(c["claims"]) == len(companion.CLAIMS) * len(modes)
+    for e in c["claims"]:
+        assert all(k in e for k in ("claim", "paper", "linkwear", "difference", "verdict", "mode")), e
+        assert e["verdict"] in pc.VERDICTS
+    assert sum(c["verdict_counts"].values()) == len(c["claims"])
+    assert c["model_choices"] and all(isinstance(t, str) for t in c["model_choices"])
+    values = {e["id"]: e["linkwear"] for e in c["claims"] if e["mode"] == "paper"}
+    # physical checks of the values: an arc of the bearing, a ratio of a local over a mean depth, p in (0, 1]
+    assert 0.0 < values["companion_load_arc"] <= 180.0
+    assert values["companion_uniform_underestimate"] >= 1.0
+    assert 0.0 < values["companion_p_wear_one_pin"] <= 1.0
+    text = (quick / "report.html").read_text(encoding="utf-8")
+    assert "id='companion'" in text and text.index("id='claims'") < text.index("id='companion'") < text.index(
+        "id='run'"
+    )
+    for e in c["claims"]:
+        assert html.escape(e["claim"]) in text
+    for stem, _ in __import__("linkwear.report.companion", fromlist=["FIGURES"]).FIGURES:
+        for mode in modes:
+            assert f"figures/{stem}-{mode}.png" in summary["files"]["figures"]
+
+
+def test_the_companion_ensembles_are_the_service_machinery_from_the_recipe_seed(quick, summary):
+    """The stage's members are those that the ensemble study gives for the recipe's seed (independent rerun of
+    one member of the quick settings)."""
+    import json as _json
+
+    from linkwear.studies import companion
+    from linkwear.studies import paper as study
+    from linkwear.studies import service as ens
+
+    stage = _json.loads((quick / "stages" / "companion-paper" / "result.json").read_text(encoding="utf-8"))
+    first = stage["ensembles"]["jansen-1"]
+    mech = study.mechanism()
+    job = companion._job(
+        "paper",
+        mech.default_lengths(),
+        first["pins"],
+        companion.sv.ServiceSettings(
+            max_cycles=summary["settings"]["companion_cycles"], cycles_per_block=summary["settings"]["companion_cycles"]
+        ),
+    )
+    again = ens.run_members([(0, *ens.draw_starts(summary["seeds"]["base"], 1)[0])], job)[0]
+    assert {k: again[k] for k in companion.SMALL_KEYS} == first["members"][0]

@@ -201,3 +201,27 @@ def test_bad_input_is_one_line_and_exit_2(extra, needle, tmp_path, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and needle in err, err
+
+
+def test_a_walker_leg_runs_in_service_under_its_ground_contact_foot_forces(tmp_path, capsys):
+    """The ideal pin force the service run compares with is that leg's, under the walker's foot forces."""
+    from linkwear import evaluate
+    from linkwear.verify import walker_leg
+    from linkwear.walker import load_walker
+
+    out = tmp_path / "walker"
+    assert (
+        main(["service", "strandbeest-6", "--leg", "2", "--pin", PIN, *SERVICE[6:12], "--out", str(out), "--json"]) == 0
+    )
+    pin = json.loads(capsys.readouterr().out)["designs"]["design"]["per_pin"][0]
+    leg = walker_leg(load_walker("strandbeest-6"), 2, settings=Settings(method="dense"))
+    ev = evaluate(
+        leg.mechanism,
+        leg.lengths,
+        assembly=leg.assembly,
+        settings=Settings(method="dense"),
+        foot_load=leg.foot_load[None],
+    )
+    index = [p.name for p in leg.mechanism.pins].index(PIN)
+    assert pin["ideal_peak_force_N"] == pytest.approx(float(ev.pin_force_mag[0, :, index].max()), rel=1e-12)
+    assert pin["wear_m3_per_cycle"]["mean"] > 0.0

@@ -204,7 +204,7 @@ def simulate_service(
         blocks=state.blocks,
         depth=state.depth + state.uniform[:, None],
         cycles=state.cycles,
-        reached_limit=bool(np.max(state.clearance_max()) >= service.limit * (1.0 - 1e-12)),
+        reached_limit=state.finished or bool(np.max(state.clearance_max()) >= service.limit * (1.0 - 1e-12)),
         hours=hours,
         distance_m=float(start.evaluation.step[0]) * state.cycles,
         worn_volume=state.volume,
@@ -236,7 +236,7 @@ class _State:
         self.depth, self.uniform = np.zeros((n_cl, law.bins)), np.zeros(n_cl)
         self.volume = np.zeros(n_cl)
         self.cycles, self.blocks, self.runs, self.carry = 0.0, [], [], None
-        self.first_wear, self.last, self.scale = None, None, service.first_growth
+        self.first_wear, self.last, self.scale, self.finished = None, None, service.first_growth, False
         self.area = bearing_radius * (2.0 * math.pi / law.bins) * settings.pin_length  # one bin's surface [m^2]
 
     def clearance_max(self) -> np.ndarray:
@@ -244,7 +244,7 @@ class _State:
 
     def done(self) -> bool:
         s = self.service
-        over = s.max_cycles is not None and self.cycles >= s.max_cycles * (1.0 - 1e-12)
+        over = self.finished or (s.max_cycles is not None and self.cycles >= s.max_cycles * (1.0 - 1e-12))
         return over or len(self.blocks) >= s.max_blocks or np.max(self.clearance_max()) >= s.limit * (1.0 - 1e-12)
 
     def block(self, y):
@@ -256,18 +256,32 @@ class _State:
         run = ec.integrate(system, y, self.law, self.settings.omega, end, carry=self.carry)
         self.carry = run.carry
         per_cycle, peak = self._wear_per_cycle(system, run, start)
+        self.runs.append(run)
         if self.last is not None:
-            rate, length = self.last  # the last block's rate, and the cycles it was extrapolated over
-            if self.service.scheme == "trapezoid":
-                self._apply((per_cycle - rate) * (0.5 * length))
-            self.scale = _next_scale(self.scale, rate, per_cycle, self.service.rate_tolerance)
+            if self.service.scheme == "trapezoid" and self._correct(per_cycle):
+                return run.carry.y  # the corrected last block reached the limit: service ends there
+            self.scale = _next_scale(self.scale, self.last[0], per_cycle, self.service.rate_tolerance)
+        saved = (self.depth.copy(), self.uniform.copy(), self.volume.copy())
         cycles = self._block_cycles(per_cycle)
         self._apply(per_cycle * cycles)
-        self.last = (per_cycle, cycles)
+        self.last = (per_cycle, cycles, saved)
         self.blocks.append({**self._record(per_cycle, cycles), "peak_contact_force_N": [float(v) for v in peak]})
-        self.runs.append(run)
         self.cycles += cycles
         return run.carry.y
+
+    def _correct(self, per_cycle) -> bool:
+        """Redo the last block's extrapolation at the mean of its rate and the rate now measured (the trapezoid),
+        over its cycles or, if the corrected wear reaches the limit sooner, up to the limit; True in that case."""
+        rate, length, saved = self.last
+        self.depth, self.uniform, self.volume = (a.copy() for a in saved)
+        mean = 0.5 * (rate + per_cycle)
+        cycles = min(length, self._cycles_to_limit(mean))
+        self._apply(mean * cycles)
+        self.cycles += cycles - length
+        self.blocks[-1]["cycles"] = cycles
+        self.blocks[-1]["clearance_max_m"] = [float(v) for v in self.clearance_max()]
+        self.finished = cycles < length
+        return self.finished
 
     def _wear_per_cycle(self, system, run, start) -> tuple:
         """The Archard volume per cycle of each bin (n_cl, bins) [m^3]: the solver's integral over the block,
@@ -288,20 +302,30 @@ class _State:
             return np.zeros_like(bins), peak
         return spread(share, self.service.spread) * (total / self.service.cycles_per_block)[:, None], peak
 
-    def _block_cycles(self, per_cycle) -> float:
-        """Cycles the block stands for: no local clearance grows by more than max_growth of itself, none passes
-        the limit, and the horizon is not passed."""
-        s = self.service
-        if s.profile == "local":
-            rate = per_cycle / self.area  # depth per cycle of each bin [m]
-        else:
-            even = per_cycle.sum(axis=1, keepdims=True) / (self.area * per_cycle.shape[1])
-            rate = np.repeat(even, per_cycle.shape[1], axis=1)
-        local = self.law.radial_clearance + self.uniform[:, None] + self.depth
+    def _depth_rates(self, per_cycle) -> np.ndarray:
+        """How fast each bin's local clearance grows (n_cl, bins) [m per cycle] at the wear ``per_cycle``."""
+        if self.service.profile == "local":
+            return per_cycle / self.area
+        even = per_cycle.sum(axis=1, keepdims=True) / (self.area * per_cycle.shape[1])
+        return np.repeat(even, per_cycle.shape[1], axis=1)
+
+    def _local(self) -> np.ndarray:
+        return self.law.radial_clearance + self.uniform[:, None] + self.depth
+
+    def _cycles_to_limit(self, per_cycle) -> float:
+        """Cycles until the first local clearance reaches the limit at the wear ``per_cycle`` (inf: never)."""
+        rate = self._depth_rates(per_cycle)
         with np.errstate(divide="ignore", invalid="ignore"):
-            growth = np.where(rate > 0.0, self.scale * s.max_growth * local / rate, np.inf)
-            to_limit = np.where(rate > 0.0, (s.limit - local) / rate, np.inf)
-        cycles = min(float(np.min(growth)), float(np.min(to_limit)))
+            return float(np.min(np.where(rate > 0.0, (self.service.limit - self._local()) / rate, np.inf)))
+
+    def _block_cycles(self, per_cycle) -> float:
+        """Cycles the block stands for: no local clearance grows by more than its share of max_growth of itself
+        (the controller's scale), none passes the limit, and the horizon is not passed."""
+        s = self.service
+        rate = self._depth_rates(per_cycle)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            growth = np.where(rate > 0.0, self.scale * s.max_growth * self._local() / rate, np.inf)
+        cycles = min(float(np.min(growth)), self._cycles_to_limit(per_cycle))
         if not math.isfinite(cycles):  # no wear: the block is what was integrated
             cycles = s.cycles_per_block
         if s.max_cycles is not None:

@@ -11,7 +11,7 @@ import numpy as np
 from .figures import new_figure, save_figure
 
 FIGURE_FILES = ("service-growth.png", "service-profile.png")
-COLOURS = ("#1f77b4", "#d62728")
+COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")
 
 
 def member_hours(member: dict, omega: float, clearance_mm: float) -> tuple:
@@ -21,6 +21,14 @@ def member_hours(member: dict, omega: float, clearance_mm: float) -> tuple:
     hours = np.concatenate([[0.0], np.asarray(member["history_cycles"]) / per_hour])
     values = np.array([max(v) for v in member["history_clearance_max_m"]]) * 1e3
     return hours, np.concatenate([[clearance_mm], values])
+
+
+def _name(label: str, job) -> str:
+    """A design's name in a legend: ``design A`` for ``--compare``'s one-letter labels, the mechanism's name for a
+    single design, else the label."""
+    if label == "design":
+        return job.mechanism.name
+    return f"design {label}" if len(label) == 1 else label
 
 
 def growth_figure(results: list, clearance_mm: float):
@@ -35,7 +43,7 @@ def growth_figure(results: list, clearance_mm: float):
         for h, c in curves:
             ax.plot(h, c, color=colour, lw=0.5, alpha=0.35)
         low, mid, high = np.percentile(table, [10, 50, 90], axis=0)
-        name = f"design {label}" if len(results) > 1 else job.mechanism.name
+        name = _name(label, job)
         ax.fill_between(grid, low, high, color=colour, alpha=0.2, lw=0, label=f"{name}: 10-90 % of members")
         ax.plot(grid, mid, color=colour, lw=1.8, label=f"{name}: median")
     limit = results[0][1].service.limit * 1e3
@@ -63,7 +71,7 @@ def profile_figure(results: list, clearance_mm: float):
             local = np.append(clearance_mm + depth, clearance_mm + depth[0])
             ax.plot(ring, local, lw=1.4, label=f"{pin}: local")
             ax.plot(ring, np.full(ring.size, clearance_mm + depth.mean()), ls="--", lw=1.0, label=f"{pin}: uniform")
-        ax.set_title(f"design {label}, member {member['member']}: clearance [mm]", fontsize=9)
+        ax.set_title(f"{_name(label, job)}, member {member['member']}: clearance [mm]", fontsize=9)
         ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.1, -0.15))
     return fig
 

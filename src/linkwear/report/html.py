@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..files import write_text
 from ..studies.paper_findings import paper_errors, paper_mode_statements
+from .companion import section as companion_section
 from .latex import Table, format_cell, to_html
 
 VERDICT_CLASS = {"reproduced": "ok", "close": "close", "not reproduced": "bad", "paper is wrong": "wrong"}
@@ -289,6 +290,7 @@ def _contents(figures) -> str:
         ("physical", "What the physical Strandbeest leg does"),
         ("modes", "The two assembly modes"),
         ("claims", "Paper vs linkwear, claim by claim"),
+        ("companion", "Beyond the paper: the companion clearance study"),
         ("run", "Settings, seeds and versions"),
         ("figures", "Figures"),
         ("tables", "Tables"),
@@ -331,6 +333,7 @@ def render_report(summary: dict, tables: list, out, *, figures, mode_figures, gi
         _contents(figures),
         _findings_section(summary, out, mode_figures, gif),
         _claims_section(summary),
+        companion_section(summary, out, _figure) if "companion" in summary else "",
         _run_section(summary),
         _figures_section(out, figures, modes),
         _tables_section(tables),

@@ -3,7 +3,9 @@
 The recipe (:func:`recipe`) is the study stages of :mod:`linkwear.studies.paper` (evaluations, optimisation,
 sensitivity, tolerance and torque checks in both Jansen modes, data only), then the stages here: every figure
 (:data:`FIGURES`, :data:`MODE_FIGURES` and the animation), every table, and last ``summary.json`` (every claim of
-the paper judged, and the findings) and ``report.html``. :func:`reproduce` runs it with the generic runner of
+the paper judged, and the findings) and ``report.html``. Between them runs the companion clearance study
+(:mod:`linkwear.studies.companion`, its figures in :mod:`linkwear.report.companion`), judged in ``summary.json``'s
+``companion``. :func:`reproduce` runs it with the generic runner of
 :mod:`linkwear.studies.stages`: each stage's marker records the SHA-256 of its outputs, and with ``resume=True``
 the finished stages are skipped, an edited output is redone and an unfinished study continues from its
 checkpoints. A resumed run gives the same ``summary.json`` as an uninterrupted one (only ``timing`` differs).
@@ -21,11 +23,13 @@ from .. import __version__, validate
 from ..evaluate import Settings, evaluate
 from ..execution import Executor
 from ..files import FRESH, ResultsFileError, read_json_object, write_bytes, write_json
+from ..studies import companion as comp
 from ..studies import paper as study
 from ..studies import paper_claims as pc
 from ..studies import stages
 from ..studies.paper import DESIGN_LABELS, MIN_DPI, MODES, RecipeConfig
 from ..studies.stages import Context, Stage
+from . import companion as companion_report
 from . import figures_optimize
 from .figures import new_figure, save_figure
 
@@ -234,10 +238,13 @@ def recipe(config: RecipeConfig) -> list:
     """Every stage in the order they run: the study stages, then the figures, the tables and the report."""
     out = study.study_stages(config)
     data = tuple(s.name for s in out)
+    extra = comp.stages(config)
+    out += extra
     for mode in MODES:
         deps = tuple(n for n in data if n.endswith(f"-{mode}"))
         out.append(Stage(f"figures-{mode}", _stage_figures, mode, deps, ("dpi",)))
     out.append(Stage("figures-modes", _stage_figures_modes, None, (), ("dpi", "gif_frames", "gif_dpi")))
+    out.append(Stage("figures-companion", companion_report.stage_figures, None, tuple(s.name for s in extra), ("dpi",)))
     out.append(Stage("tables", _stage_tables, None, data, ()))
     everything = tuple(s.name for s in out)
     out.append(Stage("report", _stage_report, None, everything, ("quick",)))
@@ -354,6 +361,7 @@ def build_summary(ctx: Context, results: dict) -> dict:
         "modes": list(MODES),
         "verdict_counts": counts,
         "claims": entries,
+        "companion": comp.companion_summary(comp.load_results(ctx), ctx.config.seed),
         "findings": findings(results),
         "files": _file_list(ctx),
         "stages": hashes,
@@ -364,6 +372,7 @@ def build_summary(ctx: Context, results: dict) -> dict:
 def _file_list(ctx: Context) -> dict:
     figures = [f"figures/{stem}-{mode}.{ext}" for stem, _, _ in FIGURES for mode in MODES for ext in ("png", "pdf")]
     figures += [f"figures/{stem}.{ext}" for stem, _ in MODE_FIGURES for ext in ("png", "pdf")]
+    figures += companion_report.file_list(ctx.config)
     tables = sorted(str(p.relative_to(ctx.out)) for p in (ctx.out / "tables").glob("*.*"))
     return {
         "figures": figures,

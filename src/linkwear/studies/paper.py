@@ -62,6 +62,11 @@ class RecipeConfig:
     sigmas_pct : tuple of float [%], tolerance levels; builds : int, builds per level; tolerance_floor : float [-]
     verify_angles : int, crank angles of the Exudyn check; verify_steps_per_sample : int, time steps per sample
     gif_frames, gif_dpi : int, frames and resolution of the animation; dpi : int, of the PNG figures
+    companion_modes : tuple of str, the modes of the companion clearance study (:mod:`linkwear.studies.companion`)
+    companion_members : int, members of each ensemble of new joints; companion_cycles : float, cycles each
+    companion_clearances_mm : tuple of float [mm], the clearances of the force-amplification sweep
+    companion_service_members : int, members of the service runs to the limit ``companion_limit_mm`` [mm], with
+        blocks of at most ``companion_max_growth`` (the first: ``companion_first_growth`` of that)
     """
 
     quick: bool = False
@@ -86,6 +91,14 @@ class RecipeConfig:
     gif_frames: int = 48
     gif_dpi: int = MIN_DPI
     dpi: int = 150
+    companion_modes: tuple = MODES
+    companion_members: int = 16
+    companion_cycles: float = 2.0
+    companion_clearances_mm: tuple = (0.05, 0.1, 0.2, 0.4)
+    companion_service_members: int = 4
+    companion_limit_mm: float = 0.5
+    companion_max_growth: float = 0.1
+    companion_first_growth: float = 0.1
 
     @classmethod
     def quick_settings(cls, **overrides) -> RecipeConfig:
@@ -107,6 +120,14 @@ class RecipeConfig:
             "gif_frames": 6,
             "gif_dpi": MIN_DPI,
             "dpi": MIN_DPI,
+            "companion_modes": ("paper",),
+            "companion_members": 2,
+            "companion_cycles": 1.0,
+            "companion_clearances_mm": (0.1, 0.4),
+            "companion_service_members": 1,
+            "companion_limit_mm": 0.15,
+            "companion_max_growth": 0.4,
+            "companion_first_growth": 1.0,
         }
         values.update(overrides)
         return cls(**values)
