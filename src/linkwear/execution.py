@@ -214,6 +214,61 @@ class Executor:
             if opened:
                 self.close()
 
+    def as_completed(self, function, chunks: list, *args):
+        """Yield ``(i, function(chunks[i], *args))`` as each chunk finishes, in whatever order they finish.
+
+        For work whose chunks take very different times (a service ensemble's members): a caller can save each
+        result as it comes, and no worker waits for a slow chunk of its batch. Use it inside ``with executor``
+        (outside, a pool or client is opened for the call). Leaving the loop early cancels what has not started.
+        """
+        opened = self._pool is None and self._client is None and self.backend != "serial"
+        if opened:
+            self.__enter__()
+        try:
+            if self._pool is not None:
+                yield from self._pool_completed(function, chunks, args)
+            elif self._client is not None:
+                yield from self._dask_completed(function, chunks, args)
+            else:
+                for i, chunk in enumerate(chunks):
+                    yield i, function(chunk, *args)
+        finally:
+            if opened:
+                self.close()
+
+    def _pool_completed(self, function, chunks, args):
+        from concurrent.futures import as_completed
+
+        futures = {self._pool.submit(function, c, *args): i for i, c in enumerate(chunks)}
+        try:
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+
+    def _dask_completed(self, function, chunks, args):
+        from distributed import as_completed
+
+        n = len(chunks)
+        futures = self._client.map(
+            _on_worker,
+            [function] * n,
+            chunks,
+            *[[a] * n for a in args],
+            key=task_keys(function, chunks, args),
+            retries=RETRIES,
+        )
+        index = {future.key: i for i, future in enumerate(futures)}
+        try:
+            for future in as_completed(futures):
+                yield index[future.key], future.result()
+        except Exception as exc:
+            _raise_cluster_error(exc, self.scheduler)
+            raise
+        finally:
+            _cancel(self._client, futures)
+
     def _observe(self) -> int:
         """Record the cluster's worker processes and threads (the most seen) for :meth:`describe`.
 

@@ -53,7 +53,8 @@ class ServiceSettings:
     rate_tolerance : float [-], the block-size controller's target: where the wear rate of the busiest bin
         changed from one block to the next by a larger fraction, the next block is shorter (and longer where it
         changed less), in proportion to the square root of the ratio, within a factor of 0.2 to 2 per block and
-        never longer than ``max_growth`` allows (default 0.1)
+        never longer than ``max_growth`` allows (default 0.3: a chaotic motion's wear varies by 10-20 % from one
+        cycle to the next at the same profile, which is noise, not the profile's effect)
     first_growth : float [-], the first block may grow the clearance by this fraction of ``max_growth`` (0.1):
         a new joint's wear first spreads over a wide arc, then settles into a pocket
     spread : float [rad], the wear of one instant is spread over the bearing with a Gaussian of this standard
@@ -70,7 +71,7 @@ class ServiceSettings:
     max_blocks: int = 10_000
     spread: float = math.radians(1.5)
     scheme: str = "trapezoid"
-    rate_tolerance: float = 0.1
+    rate_tolerance: float = 0.3
     first_growth: float = 0.1
 
     def __post_init__(self):

@@ -5,8 +5,9 @@ uniformly over the cycle and a journal position drawn uniformly over the clearan
 bearing's centre, as a fraction of the clearance, and its direction in the bearing's frame). The starts come from
 the ensemble's seed alone (:func:`draw_starts`: NumPy's SeedSequence spawns one child per member), so a member's
 numbers do not depend on where, or with which other members, it runs: serial, a process pool and Dask give the
-same bits. Members are run in batches through :class:`linkwear.execution.Executor`; after each batch the finished
-members are written to a JSON checkpoint (atomically), from which a resumed run goes on.
+same bits. Members run through :class:`linkwear.execution.Executor` (:meth:`~linkwear.execution.Executor.as_completed`);
+as each comes back, the finished members are written to a JSON checkpoint (atomically), from which a resumed run
+goes on.
 """
 
 from __future__ import annotations
@@ -185,9 +186,9 @@ def run_ensemble(
     job : ServiceJob
     members : int, ensemble size; seed : int >= 0, recorded by the caller
     executor : Executor or None (serial)
-    checkpoint : path or None: a JSON file of the members finished so far, rewritten atomically after each
-        batch; a checkpoint of the same job and seed is continued, one of another is refused
-    progress : callable(done, total) or None, called after every batch
+    checkpoint : path or None: a JSON file of the members finished so far, rewritten atomically as each one
+        comes back; a checkpoint of the same job and seed is continued, one of another is refused
+    progress : callable(done, total) or None, called as each member comes back
     """
     starts = draw_starts(seed, members)
     executor = Executor("serial") if executor is None else executor
@@ -195,16 +196,17 @@ def run_ensemble(
     done = _read_checkpoint(checkpoint, key, members) if checkpoint else {}
     todo = [(i, *starts[i]) for i in range(members) if i not in done]
     with executor:
-        batch = max(1, executor.n_workers)
-        for at in range(0, len(todo), batch):
-            part = todo[at : at + batch]
-            for records in executor.map_chunks(run_members, [[m] for m in part], job):
-                done[records[0]["member"]] = records[0]
+        for _, records in executor.as_completed(run_members, [[m] for m in todo], job):
+            done[records[0]["member"]] = records[0]
             if checkpoint:
-                write_json(checkpoint, {"format": CHECKPOINT_FORMAT, "key": key, "members": list(done.values())})
+                write_json(checkpoint, {"format": CHECKPOINT_FORMAT, "key": key, "members": _ordered(done)})
             if progress is not None:
                 progress(len(done), members)
     return [done[i] for i in range(members)]
+
+
+def _ordered(done: dict) -> list:
+    return [done[i] for i in sorted(done)]
 
 
 def job_key(job: ServiceJob, seed: int) -> dict:
