@@ -84,3 +84,15 @@ def test_bad_service_settings(options, message):
 
     with pytest.raises(InvalidInputError, match=message):
         sv.ServiceSettings(**options)
+
+
+def test_every_block_keeps_the_archard_volume():
+    """Per block: the wear spread over the bearing's bins adds up to the solver's Archard integral, and the volume
+    the profile lost is the sum of what the blocks applied (corrections included)."""
+    run = _service(profile="local", limit=1.05e-4)
+    assert len(run.blocks) >= 2
+    for block in run.blocks:
+        assert block["wear_m3_per_cycle"][0] == pytest.approx(block["archard_m3_per_cycle"][0], rel=1e-9)
+        assert block["archard_m3_per_cycle"][0] > 0.0
+    assert run.removed_volume()[0] == pytest.approx(sum(b["applied_m3"][0] for b in run.blocks), rel=1e-9)
+    assert run.removed_volume()[0] == pytest.approx(run.worn_volume[0], rel=1e-9)

@@ -188,7 +188,7 @@ BAD = [
     (["--ensemble", "0"], "'--ensemble'"),
     (["--most-loaded", "1"], "not both"),
     (["--limit", "-1"], "'--limit'"),
-    (["--max-growth", "2"], "'max_growth'"),
+    (["--max-growth", "2"], "'--max-growth' option"),
     (["--compare", "default", "b=40"], "drop '--design'"),
 ]
 

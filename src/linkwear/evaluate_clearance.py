@@ -413,6 +413,24 @@ class Carry:
     touching: list
 
 
+def refresh_carry(system: System, carry: Carry, floor: float) -> Carry:
+    """``carry`` with each journal's contact state taken afresh from its penetration under ``system`` (a bearing
+    whose profile changed since the carry was made: service life); a joint that now touches takes its current
+    approach speed (at least ``floor``) as δ̇⁻. An unchanged state is returned as it is."""
+    touching = [_penetration(system, carry.y, k) > 0.0 for k in range(len(system.clearance_joints))]
+    if touching == list(carry.touching):
+        return carry
+    kernel, vminus = cl.compiled(), carry.vminus.copy()
+    contact = np.empty((1, len(touching), cl.N_CONTACT))
+    lam = np.empty((1, _n_rows(system)))
+    args = system.args(system.load_table[0], vminus)
+    kernel["samples"](np.array([carry.t]), carry.y[None], *args, lam, contact, _NO_ACC)
+    for k, now in enumerate(touching):
+        if now and not carry.touching[k]:
+            vminus[k] = max(float(contact[0, k, cl.C_DDELTA]), floor)
+    return Carry(carry.t, carry.y, vminus, touching)
+
+
 def integrate(
     system: System, y0, law: ClearanceSettings, omega: float, t_end: float, progress=None, carry: Carry | None = None
 ):

@@ -141,6 +141,11 @@ class Executor:
             self.scheduler = scheduler_address(self.scheduler)
 
     @property
+    def is_open(self) -> bool:
+        """Whether a pool or a Dask client is open (inside ``with executor``)."""
+        return self._pool is not None or self._client is not None
+
+    @property
     def n_workers(self) -> int:
         """How many chunks run at once: 1 (serial), the pool's processes, or the Dask cluster's threads."""
         if self.backend == "serial":
@@ -237,18 +242,22 @@ class Executor:
                 self.close()
 
     def _pool_completed(self, function, chunks, args):
-        from concurrent.futures import as_completed
+        from concurrent.futures import FIRST_COMPLETED, wait
 
         futures = {self._pool.submit(function, c, *args): i for i, c in enumerate(chunks)}
+        pending = set(futures)
         try:
-            for future in as_completed(futures):
-                yield futures[future], future.result()
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                yield from _results_first(done, futures)
         finally:
-            for future in futures:
+            for future in pending:
                 future.cancel()
 
     def _dask_completed(self, function, chunks, args):
-        from distributed import as_completed
+        """As :meth:`_pool_completed`, on the cluster; asks every :data:`POLL` seconds whether it still has workers
+        (ClusterError after ``worker_timeout`` seconds without any)."""
+        from distributed import wait
 
         n = len(chunks)
         futures = self._client.map(
@@ -259,10 +268,17 @@ class Executor:
             key=task_keys(function, chunks, args),
             retries=RETRIES,
         )
-        index = {future.key: i for i, future in enumerate(futures)}
+        index, pending, idle_since = {f: i for i, f in enumerate(futures)}, set(futures), None
         try:
-            for future in as_completed(futures):
-                yield index[future.key], future.result()
+            while pending:
+                try:
+                    done, pending = wait(list(pending), timeout=POLL, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    idle_since = self._check_workers(idle_since)
+                    continue
+                yield from _results_first(set(done), index)
+        except (LinkwearError, GeneratorExit):
+            raise
         except Exception as exc:
             _raise_cluster_error(exc, self.scheduler)
             raise
@@ -334,6 +350,19 @@ class Executor:
                 "chunks were waiting; start workers with 'dask worker' (see docs/scaling.md)."
             )
         return now if idle_since is None else idle_since
+
+
+def _results_first(done, index: dict):
+    """Yield ``(index[f], f.result())`` for the finished futures ``done``: those that succeeded first (so a caller
+    keeps them), then the first error is raised."""
+    failed = None
+    for future in sorted(done, key=lambda f: index[f]):
+        if future.exception() is not None:
+            failed = failed or future
+            continue
+        yield index[future], future.result()
+    if failed is not None:
+        failed.result()
 
 
 def _not_int(value, minimum: int) -> bool:

@@ -24,6 +24,7 @@ import numpy as np
 from . import clearance as cl
 from . import evaluate_clearance as ec
 from . import validate
+from .errors import InvalidInputError
 from .evaluate import Settings
 from .mechanism import load_mechanism
 
@@ -78,6 +79,10 @@ class ServiceSettings:
         validate.positive("limit", self.limit, unit="m")
         if self.max_cycles is not None:
             validate.positive("max_cycles", self.max_cycles, unit="cycles")
+        elif not self.wear:
+            raise InvalidInputError(
+                "The service setting 'max_cycles' is needed when 'wear' is off: no limit is reached."
+            )
         validate.real("cycles_per_block", self.cycles_per_block, low=0.0, high=100.0, open_low=True, unit="cycles")
         validate.real("max_growth", self.max_growth, low=0.0, high=1.0, open_low=True, unit="-")
         validate.option("profile", self.profile, PROFILES)
@@ -191,6 +196,11 @@ def simulate_service(
     settings = Settings(method="dense") if settings is None else settings
     law = ec.ClearanceSettings() if law is None else law
     service = ServiceSettings() if service is None else service
+    if law.radial_clearance >= service.limit:
+        raise InvalidInputError(
+            f"The starting clearance ({law.radial_clearance * 1e3:g} mm) must be below the clearance limit "
+            f"({service.limit * 1e3:g} mm)."
+        )
     start = ec.prepare(mech, lengths, pins, assembly, settings, law, foot_load)
     radius = settings.pin_radius if law.journal_radius is None else law.journal_radius
     state = _State(start.system, law, settings, service, radius + law.radial_clearance)
@@ -243,10 +253,21 @@ class _State:
     def clearance_max(self) -> np.ndarray:
         return self.law.radial_clearance + self.uniform + np.max(self.depth, axis=1)
 
-    def done(self) -> bool:
+    def _correcting(self) -> bool:
+        return self.service.scheme == "trapezoid" and self.service.wear
+
+    def reached(self) -> bool:
+        """The clearance limit or the horizon is reached (by the profile as it is now)."""
         s = self.service
-        over = self.finished or (s.max_cycles is not None and self.cycles >= s.max_cycles * (1.0 - 1e-12))
-        return over or len(self.blocks) >= s.max_blocks or np.max(self.clearance_max()) >= s.limit * (1.0 - 1e-12)
+        horizon = s.max_cycles is not None and self.cycles >= s.max_cycles * (1.0 - 1e-12)
+        return horizon or np.max(self.clearance_max()) >= s.limit * (1.0 - 1e-12)
+
+    def done(self) -> bool:
+        """Service ends at the limit or the horizon, once the last block is corrected (one more integration at
+        the profile it led to, under the trapezoid), or after ``max_blocks``."""
+        if self.finished or len(self.blocks) >= self.service.max_blocks:
+            return True
+        return self.reached() and not (self._correcting() and self.last is not None)
 
     def block(self, y):
         """Integrate one block from y (or the last block's end), extrapolate its wear, deepen the profile."""
@@ -254,19 +275,26 @@ class _State:
         period = 2.0 * math.pi / self.settings.omega
         start = 0.0 if self.carry is None else self.carry.t
         end = start + self.service.cycles_per_block * period
-        run = ec.integrate(system, y, self.law, self.settings.omega, end, carry=self.carry)
+        carry = None if self.carry is None else ec.refresh_carry(system, self.carry, self.law.min_impact_speed)
+        run = ec.integrate(system, y, self.law, self.settings.omega, end, carry=carry)
         self.carry = run.carry
         per_cycle, peak = self._wear_per_cycle(system, run, start)
         self.runs.append(run)
         if self.last is not None:
-            if self.service.scheme == "trapezoid" and self._correct(per_cycle):
-                return run.carry.y  # the corrected last block reached the limit: service ends there
+            if self._correcting() and self._correct(per_cycle):
+                return run.carry.y  # the corrected last block reached the limit or the horizon: service ends
             self.scale = _next_scale(self.scale, self.last[0], per_cycle, self.service.rate_tolerance)
         saved = (self.depth.copy(), self.uniform.copy(), self.volume.copy())
         cycles = self._block_cycles(per_cycle)
         self._apply(per_cycle * cycles)
         self.last = (per_cycle, cycles, saved)
-        self.blocks.append({**self._record(per_cycle, cycles), "peak_contact_force_N": [float(v) for v in peak]})
+        record = self._record(per_cycle, cycles)
+        record.update(
+            peak_contact_force_N=[float(v) for v in peak],
+            archard_m3_per_cycle=[float(v) for v in self.archard],
+            applied_m3=[float(v) for v in (per_cycle * cycles).sum(axis=1)],
+        )
+        self.blocks.append(record)
         self.cycles += cycles
         return run.carry.y
 
@@ -279,9 +307,12 @@ class _State:
         cycles = min(length, self._cycles_to_limit(mean))
         self._apply(mean * cycles)
         self.cycles += cycles - length
-        self.blocks[-1]["cycles"] = cycles
-        self.blocks[-1]["clearance_max_m"] = [float(v) for v in self.clearance_max()]
-        self.finished = cycles < length
+        self.blocks[-1].update(
+            cycles=cycles,
+            clearance_max_m=[float(v) for v in self.clearance_max()],
+            applied_m3=[float(v) for v in (mean * cycles).sum(axis=1)],
+        )
+        self.finished = cycles < length or self.reached()
         return self.finished
 
     def _wear_per_cycle(self, system, run, start) -> tuple:
@@ -296,6 +327,7 @@ class _State:
         total = ec._integrals(y[-1, 6 * nb :] - first, bins.shape[0], self.settings.wear_coefficient)["wear"]
         if self.first_wear is None:
             self.first_wear = bins / self.service.cycles_per_block
+        self.archard = total / self.service.cycles_per_block  # the solver's Archard volume per cycle [m^3]
         sums = bins.sum(axis=1, keepdims=True)
         share = np.divide(bins, sums, out=np.zeros_like(bins), where=sums > 0.0)
         peak = np.max(contact[:, :, cl.C_FN], axis=0)
@@ -326,12 +358,13 @@ class _State:
         rate = self._depth_rates(per_cycle)
         with np.errstate(divide="ignore", invalid="ignore"):
             growth = np.where(rate > 0.0, self.scale * s.max_growth * self._local() / rate, np.inf)
-        cycles = min(float(np.min(growth)), self._cycles_to_limit(per_cycle))
+        cycles = float(np.min(growth))
         if not math.isfinite(cycles):  # no wear: the block is what was integrated
             cycles = s.cycles_per_block
+        cycles = min(max(cycles, s.cycles_per_block), self._cycles_to_limit(per_cycle))
         if s.max_cycles is not None:
             cycles = min(cycles, s.max_cycles - self.cycles)
-        return max(cycles, s.cycles_per_block)
+        return cycles
 
     def _apply(self, volume):
         """Take ``volume`` (n_cl, bins) [m^3] from the bearings (or, in a correction, give some back)."""

@@ -2,7 +2,7 @@
 
 Each member integrates the clearance-joint model block by block while the wear grows the bearings
 (:mod:`linkwear.service`); the ensemble (:mod:`linkwear.studies.service`) runs on the executor of the options,
-checkpoints after every batch of members in ``--out``, and continues with ``--resume``. ``--compare A B`` runs the
+checkpoints each member as it comes back in ``--out``, and continues with ``--resume``. ``--compare A B`` runs the
 same ensemble (same seed, same starts) for two designs and tests the difference (:mod:`linkwear.studies.statistics`).
 """
 
@@ -58,17 +58,27 @@ def register(subparsers):
     p.set_defaults(func=cmd_service)
 
 
+OPTION_NAMES = {"max_cycles": "--max-cycles", "cycles_per_block": "--cycles-per-block", "max_growth": "--max-growth"}
+
+
 def service_settings(args):
-    """The :class:`~linkwear.service.ServiceSettings` of the options (mm converted, each checked)."""
+    """The :class:`~linkwear.service.ServiceSettings` of the options (mm converted, each checked; a message names
+    the option)."""
     from ..service import ServiceSettings
 
-    return ServiceSettings(
-        limit=_mm("--limit", args.limit),
-        max_cycles=args.max_cycles,
-        cycles_per_block=args.cycles_per_block,
-        max_growth=args.max_growth,
-        profile=args.profile,
-    )
+    try:
+        return ServiceSettings(
+            limit=_mm("--limit", args.limit),
+            max_cycles=args.max_cycles,
+            cycles_per_block=args.cycles_per_block,
+            max_growth=args.max_growth,
+            profile=args.profile,
+        )
+    except InvalidInputError as exc:
+        text = str(exc)
+        for field, option in OPTION_NAMES.items():
+            text = text.replace(f"'{field}'", f"'{option}' option")
+        raise InvalidInputError(text) from None
 
 
 def _designs(args, settings) -> list:
@@ -77,8 +87,10 @@ def _designs(args, settings) -> list:
     if not args.compare:
         mech, lengths, assembly, load, _ = _subject(args, settings)
         return [("design", mech, lengths, assembly, load)]
-    if args.design or args.set or args.walker:
-        raise InvalidInputError("The '--compare' option gives both designs; drop '--design', '--set' and '--walker'.")
+    if args.design or args.set or args.walker or args.leg is not None:
+        raise InvalidInputError(
+            "The '--compare' option gives both designs; drop '--design', '--set', '--walker' and '--leg'."
+        )
     from ..studies.designs import resolve_lengths
 
     mech = load_mechanism(args.mechanism)
@@ -95,6 +107,9 @@ def _pins(args, mech, lengths, assembly, settings) -> tuple:
     if (args.pin is None) == (args.most_loaded is None):
         raise InvalidInputError("Give the clearance pins with '--pin NAME' (repeat) or '--most-loaded K', not both.")
     if args.pin is not None:
+        from ..evaluate_clearance import pin_numbers
+
+        pin_numbers(mech, args.pin)  # an unknown pin is refused here, in one line, before any run
         return tuple(args.pin)
     from ..studies.service import most_loaded_pins
 
@@ -128,9 +143,13 @@ def cmd_service(args) -> int:
         raise InvalidInputError(
             f"The '--ensemble' option must be an integer in [1, {MAX_MEMBERS}]; got {args.ensemble}."
         )
-    options = dict(vars(args))
+    options = {k: v for k, v in vars(args).items() if k != "json"}  # how it prints does not change the numbers
     settings = settings_from(args, method="dense", **material_settings(args))
     law, service = law_from(args), service_settings(args)
+    if law.radial_clearance >= service.limit:
+        raise InvalidInputError(
+            f"The '--clearance' option ({args.clearance:g} mm) must be below the '--limit' ({args.limit:g} mm)."
+        )
     out = check_output_dir(Path(args.out), "--out")
     jobs = []
     for label, mech, lengths, assembly, load in _designs(args, settings):

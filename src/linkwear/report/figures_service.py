@@ -77,12 +77,10 @@ def profile_figure(results: list, clearance_mm: float):
 
 
 def service_figures(results: list, folder) -> list:
-    """Write :data:`FIGURE_FILES` into ``folder``; returns their paths."""
+    """Write :data:`FIGURE_FILES` (and a PDF of each) into ``folder``; returns their paths."""
     folder = Path(folder)
     clearance_mm = results[0][1].law.radial_clearance * 1e3
     out = []
     for name, make in zip(FIGURE_FILES, (growth_figure, profile_figure), strict=True):
-        path = folder / name
-        save_figure(make(results, clearance_mm), path)
-        out.append(path)
-    return out
+        out += save_figure(make(results, clearance_mm), folder / Path(name).stem, formats=("png", "pdf"))
+    return [Path(p) for p in out]

@@ -13,7 +13,7 @@ from ..studies import statistics as st
 from ..units import m_to_mm
 from .tables import text_table
 
-SUMMARY_FILE, MEMBERS_FILE = "summary.json", "members.csv"
+SUMMARY_FILE, MEMBERS_FILE, HISTORY_FILE = "summary.json", "members.csv", "history.csv"
 SCALARS = ("cycles", "hours", "distance_m")
 """Per-member quantities of the whole design."""
 PER_PIN = (
@@ -48,10 +48,12 @@ def design_statistics(job, members: list, seed: int) -> dict:
         for name in PER_PIN:
             entry[name] = st.describe([m[name][k] for m in members], seed=seed)
         per_pin.append(entry)
+    reached = [m["hours"] for m in members if m["reached_limit"]]
     return {
         "lengths_mm": [float(v) for v in m_to_mm(job.lengths)],
         "pins": list(job.pins),
         "reached_limit_fraction": float(np.mean([m["reached_limit"] for m in members])),
+        "hours_to_limit": st.describe(reached, seed=seed) if reached else None,
         **{name: st.describe(v, seed=seed) for name, v in values.items()},
         "per_pin": per_pin,
     }
@@ -76,13 +78,22 @@ def service_summary(results: list, *, seed: int, material) -> dict:
             "cycles_per_block": service.cycles_per_block,
             "max_growth": service.max_growth,
             "profile": service.profile,
+            "scheme": service.scheme,
+            "rate_tolerance": service.rate_tolerance,
+            "first_growth": service.first_growth,
+            "wear": service.wear,
+            "max_blocks": service.max_blocks,
             "spread_deg": math.degrees(service.spread),
         },
+        "starts": "per member (crank angle, journal offset and direction): members.csv; the clearance settings' "
+        "start fields are not used",
         "designs": {label: design_statistics(j, members, seed) for label, j, members in results},
     }
     if len(results) == 2:
         (_, _, a), (_, _, b) = results
         summary["compare"] = {name: st.compare(_column(a, name), _column(b, name), seed=seed) for name in COMPARED}
+        censored = sum(not m["reached_limit"] for m in a + b)
+        summary["compare"]["hours"]["censored_members"] = censored  # lives stopped by the horizon, not the limit
     return summary
 
 
@@ -103,15 +114,28 @@ def member_rows(results: list) -> tuple:
     return header, rows
 
 
+def history_rows(results: list) -> tuple:
+    """``(header, rows)`` of ``history.csv``: each member's largest local clearance per pin after every block."""
+    header = ["design", "member", "block", "cycles", "hours", "pin", "clearance_max_mm"]
+    rows = []
+    for label, job, members in results:
+        per_hour = job.settings.omega / (2.0 * math.pi) * 3600.0
+        for m in members:
+            for n, (cycles, values) in enumerate(zip(m["history_cycles"], m["history_clearance_max_m"], strict=True)):
+                for pin, value in zip(job.pins, values, strict=True):
+                    rows.append([label, m["member"], n + 1, cycles, cycles / per_hour, pin, value * 1e3])
+    return header, rows
+
+
 def write_service(results: list, folder, *, seed: int, material, stream=None) -> dict:
     """Write ``summary.json`` (last: it marks the run finished), ``members.csv`` and the figures into
     ``folder``; returns the summary."""
     from .figures_service import service_figures
 
     summary = service_summary(results, seed=seed, material=material)
-    header, rows = member_rows(results)
-    write_csv(folder / MEMBERS_FILE, header, rows)
-    written = [folder / MEMBERS_FILE, *service_figures(results, folder)]
+    write_csv(folder / MEMBERS_FILE, *member_rows(results))
+    write_csv(folder / HISTORY_FILE, *history_rows(results))
+    written = [folder / MEMBERS_FILE, folder / HISTORY_FILE, *service_figures(results, folder)]
     summary["files"] = [p.name for p in written] + [SUMMARY_FILE]
     write_json(folder / SUMMARY_FILE, summary)
     if stream is not None:
@@ -141,7 +165,8 @@ def service_text(summary: dict) -> str:
     ]
     for label, d in summary["designs"].items():
         rows = [
-            ["hours in service (to the limit)", _ci(d["hours"])],
+            ["hours in service", _ci(d["hours"])],
+            ["hours to the limit (members at it)", "-" if d["hours_to_limit"] is None else _ci(d["hours_to_limit"])],
             ["cycles in service", _ci(d["cycles"])],
             ["distance walked [km]", _ci(d["distance_m"], 1e-3)],
             ["members at the limit", f"{100.0 * d['reached_limit_fraction']:.0f} %"],

@@ -227,6 +227,16 @@ SMALL_KEYS = (
 """The fields of an ensemble member that the claims use (the stage keeps only these)."""
 
 
+def _progress(ctx: Context, what: str):
+    """A progress callback of :func:`~linkwear.studies.service.run_ensemble` that logs every fourth member."""
+
+    def tick(done: int, total: int):
+        if done == total or done % 4 == 0:
+            ctx.log(f"{what}: {done}/{total} members")
+
+    return tick
+
+
 # ------------------------------------------------------------------------------------------------ stages
 def _stage_ensembles(ctx: Context, mode: str) -> list:
     """The four ensembles of new joints, the clearance sweep and the orbit (see the module's notes)."""
@@ -240,14 +250,25 @@ def _stage_ensembles(ctx: Context, mode: str) -> list:
         for n in (1, 2):
             pins = ens.most_loaded_pins(mech, lengths, mode, settings, n)
             job = _job(mode, lengths, pins, service)
-            members = ens.run_ensemble(job, members=cfg.companion_members, seed=cfg.seed, executor=ctx.executor)
+            say = _progress(ctx, f"{key}, {n} new clearance pin(s)")
+            members = ens.run_ensemble(
+                job, members=cfg.companion_members, seed=cfg.seed, executor=ctx.executor, progress=say
+            )
             record["ensembles"][f"{key}-{n}"] = {
                 "pins": list(pins),
+                "ideal_wear_m3_per_cycle": _ideal_wear(mech, lengths, mode, settings, pins),
                 "members": [{k: m[k] for k in SMALL_KEYS} for m in members],
             }
             ctx.log(f"{key}, {n} clearance pin(s) {', '.join(pins)}: {len(members)} members")
     record["sweep"] = _sweep(ctx, mode, chosen["jansen"][0])
     return ctx.write_result(f"companion-{mode}", record)
+
+
+def _ideal_wear(mech, lengths, mode: str, settings: Settings, pins) -> float:
+    """The ideal (clearance-free) pins' exact-form wear per cycle, summed over ``pins`` [m^3]."""
+    ev = evaluate(mech, lengths, assembly=mode, settings=settings, traces=False)
+    names = [p.name for p in mech.pins]
+    return float(sum(ev.wear_exact[0][names.index(p)] for p in pins))
 
 
 def _sweep(ctx: Context, mode: str, lengths) -> dict:
@@ -292,8 +313,9 @@ def _stage_service(ctx: Context, mode: str) -> list:
         )
         pins = ens.most_loaded_pins(mech, lengths, mode, settings, 1)
         members = 1 if profile == "uniform" else cfg.companion_service_members
+        say = _progress(ctx, f"{key}, {profile} profile, in service to {cfg.companion_limit_mm:g} mm")
         records = ens.run_ensemble(
-            _job(mode, lengths, pins, service), members=members, seed=cfg.seed, executor=ctx.executor
+            _job(mode, lengths, pins, service), members=members, seed=cfg.seed, executor=ctx.executor, progress=say
         )
         record["runs"][f"{key}-{profile}"] = {"pins": list(pins), "members": records}
         hours = np.mean([r["hours"] for r in records])
@@ -339,10 +361,19 @@ def mode_values(result: dict, seed: int) -> dict:
             "companion_p_wear_one_pin": compared["wear_one_pin"]["p_mannwhitney"],
             "companion_p_peak_one_pin": compared["peak_one_pin"]["p_mannwhitney"],
             "companion_p_wear_two_pins": compared["wear_two_pins"]["p_mannwhitney"],
-            "companion_advantage_survives": bool(compared["wear_one_pin"]["ratio"] > 1.0),
+            "companion_advantage_survives": _survives(e, compared["wear_one_pin"]["ratio"]),
         }
     )
     return {**values, "compare": compared}
+
+
+def _survives(e: dict, ratio) -> bool | None:
+    """Whether the optimised design wears less than Jansen's both without clearance (the ideal pins) and with it
+    (the ensemble means), at one joint."""
+    if ratio is None:
+        return None
+    ideal = e["jansen-1"]["ideal_wear_m3_per_cycle"] > e["optimised-1"]["ideal_wear_m3_per_cycle"]
+    return bool(ideal and ratio > 1.0)
 
 
 _CI = {

@@ -12,6 +12,7 @@ goes on.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import math
@@ -33,6 +34,8 @@ CHECKPOINT_FORMAT = "linkwear service checkpoint"
 DEFAULT_MEMBERS = 16
 """Members of an ensemble by default (the companion study's 16 randomised starts)."""
 MAX_MEMBERS = 4096
+MAX_START_OFFSET = 0.9
+"""The journal starts within this fraction of the clearance from the bearing's centre."""
 
 
 @dataclass(frozen=True)
@@ -51,15 +54,16 @@ class ServiceJob:
 
 
 def draw_starts(seed: int, n: int) -> np.ndarray:
-    """Member starts (n, 3): crank angle [rad] in [0, 2π), journal offset / c in [0, 1) (uniform over the
-    clearance disc: the square root of a uniform number) and its direction [rad] in [0, 2π).
+    """Member starts (n, 3): crank angle [rad] in [0, 2π), journal offset / c in [0, 0.9) (uniform over a disc
+    of 0.9 c: 0.9 times the square root of a uniform number, clear of the bearing's wall) and its direction [rad]
+    in [0, 2π).
 
     Member i's start depends only on ``seed`` and i (the i-th child of the seed's SeedSequence)."""
     validate.integer("members", n, low=1, high=MAX_MEMBERS)
     rows = []
     for child in spawn_seeds(seed, n):
         u = np.random.default_rng(child).random(3)
-        rows.append((2.0 * math.pi * u[0], math.sqrt(u[1]), 2.0 * math.pi * u[2]))
+        rows.append((2.0 * math.pi * u[0], MAX_START_OFFSET * math.sqrt(u[1]), 2.0 * math.pi * u[2]))
     return np.array(rows)
 
 
@@ -193,9 +197,9 @@ def run_ensemble(
     starts = draw_starts(seed, members)
     executor = Executor("serial") if executor is None else executor
     key = job_key(job, seed)
-    done = _read_checkpoint(checkpoint, key, members) if checkpoint else {}
+    done = _read_checkpoint(checkpoint, key, members, len(job.pins), job.law.bins) if checkpoint else {}
     todo = [(i, *starts[i]) for i in range(members) if i not in done]
-    with executor:
+    with contextlib.nullcontext() if executor.is_open else executor:
         for _, records in executor.as_completed(run_members, [[m] for m in todo], job):
             done[records[0]["member"]] = records[0]
             if checkpoint:
@@ -228,7 +232,7 @@ def job_key(job: ServiceJob, seed: int) -> dict:
     )
 
 
-def _read_checkpoint(path, key: dict, members: int) -> dict:
+def _read_checkpoint(path, key: dict, members: int, n_pins: int, bins: int) -> dict:
     """The finished members of the checkpoint at ``path`` (none if there is no file)."""
     path = Path(path)
     if not path.exists():
@@ -240,12 +244,64 @@ def _read_checkpoint(path, key: dict, members: int) -> dict:
     change = io.describe_difference(data["key"], key) if isinstance(data["key"], dict) else "its key is malformed"
     if change is not None:
         refuse(path, f"belongs to another ensemble ({change})")
+    starts = draw_starts(seed_of(key), members)
     out = {}
     for record in data["members"]:
         index = record.get("member") if isinstance(record, dict) else None
-        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < members:
-            refuse(path, f"holds a malformed member ({str(record)[:60]})")
-        if set(record) != set(MEMBER_KEYS):
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < members or index in out:
+            refuse(path, f"holds a malformed or repeated member ({str(record)[:60]})")
+        if list(record) != list(MEMBER_KEYS):
             refuse(path, f"holds a member with other fields than linkwear writes (member {index})")
+        problem = _member_problem(record, starts[index], n_pins, bins)
+        if problem is not None:
+            refuse(path, f"holds a malformed member {index} ({problem})")
         out[index] = record
     return out
+
+
+def seed_of(key: dict) -> int:
+    return int(key["seed"])
+
+
+def _finite(values) -> bool:
+    return all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values)
+
+
+def _member_problem(record: dict, start, n_pins: int, bins: int) -> str | None:
+    """What is wrong with a member record read from a checkpoint (None: it is what :func:`member_record` writes
+    for that member's start)."""
+    drawn = (math.degrees(start[0]), float(start[1]), math.degrees(start[2]))
+    if (record["start_angle_deg"], record["start_offset"], record["start_direction_deg"]) != drawn:
+        return "its start is not the one its seed gives"
+    if not _finite([record[k] for k in ("cycles", "hours", "distance_m")]) or not isinstance(
+        record["reached_limit"], bool
+    ):
+        return "a life that is not a finite number"
+    if isinstance(record["blocks"], bool) or not isinstance(record["blocks"], int) or record["blocks"] < 1:
+        return "'blocks' is not a whole number >= 1"
+    for name in (
+        "wear_m3_per_cycle",
+        "peak_contact_force_N",
+        "ideal_peak_force_N",
+        "life_wear_m3_per_cycle",
+        "load_arc_deg",
+        "growth_ratio",
+    ):
+        value = record[name]
+        if not isinstance(value, list) or len(value) != n_pins or not _finite(value):
+            return f"{name!r} is not {n_pins} finite number(s)"
+    history, cycles = record["history_clearance_max_m"], record["history_cycles"]
+    if not isinstance(cycles, list) or not cycles or not _finite(cycles) or not isinstance(history, list):
+        return "a malformed history"
+    if len(history) != len(cycles) or any(
+        not isinstance(h, list) or len(h) != n_pins or not _finite(h) for h in history
+    ):
+        return "a malformed history"
+    depth = record["depth_m"]
+    if (
+        not isinstance(depth, list)
+        or len(depth) != n_pins
+        or any(not isinstance(d, list) or len(d) != bins or not _finite(d) for d in depth)
+    ):
+        return f"'depth_m' is not {n_pins} x {bins} finite numbers"
+    return None
