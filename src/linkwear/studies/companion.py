@@ -65,6 +65,14 @@ MODEL_CHOICES = (
 )
 
 _RATIO = {"basis": "design", "fmt": ".3g"}
+
+
+def _significant(id: str, what: str) -> pc.Claim:
+    """A claim that a difference between the ensembles is significant at p < 0.01 (close: p < 0.05)."""
+    text = f"The {what} is significant, p < 0.01"
+    return pc.Claim(id, text, 0.01, "-", "companion abstract", "upper", 0.0, 0.04, "design", fmt=".2g")
+
+
 CLAIMS = (
     pc.Claim(
         "companion_wear_ratio_one_pin",
@@ -102,42 +110,9 @@ CLAIMS = (
         0.6,
         **_RATIO,
     ),
-    pc.Claim(
-        "companion_p_wear_one_pin",
-        "The wear difference at one joint is significant, p < 0.01",
-        0.01,
-        "-",
-        "companion abstract",
-        "upper",
-        0.0,
-        0.04,
-        "design",
-        fmt=".2g",
-    ),
-    pc.Claim(
-        "companion_p_peak_one_pin",
-        "The peak-force difference at one joint is significant, p < 0.01",
-        0.01,
-        "-",
-        "companion abstract",
-        "upper",
-        0.0,
-        0.04,
-        "design",
-        fmt=".2g",
-    ),
-    pc.Claim(
-        "companion_p_wear_two_pins",
-        "The wear difference at two joints is significant, p < 0.01",
-        0.01,
-        "-",
-        "companion abstract",
-        "upper",
-        0.0,
-        0.04,
-        "design",
-        fmt=".2g",
-    ),
+    _significant("companion_p_wear_one_pin", "wear difference at one joint"),
+    _significant("companion_p_peak_one_pin", "peak-force difference at one joint"),
+    _significant("companion_p_wear_two_pins", "wear difference at two joints"),
     pc.Claim(
         "companion_load_arc",
         "Wear concentrates on a load arc of about 10 degrees (Jansen, one joint)",

@@ -127,6 +127,15 @@ def member_record(index: int, start, run: sv.ServiceRun) -> dict:
     }
 
 
+PER_PIN_KEYS = (
+    "wear_m3_per_cycle",
+    "peak_contact_force_N",
+    "ideal_peak_force_N",
+    "life_wear_m3_per_cycle",
+    "load_arc_deg",
+    "growth_ratio",
+)
+"""The fields of a member's record with one number per clearance pin."""
 MEMBER_KEYS = (
     "member",
     "start_angle_deg",
@@ -137,12 +146,7 @@ MEMBER_KEYS = (
     "distance_m",
     "reached_limit",
     "blocks",
-    "wear_m3_per_cycle",
-    "peak_contact_force_N",
-    "ideal_peak_force_N",
-    "life_wear_m3_per_cycle",
-    "load_arc_deg",
-    "growth_ratio",
+    *PER_PIN_KEYS,
     "history_cycles",
     "history_clearance_max_m",
     "depth_m",
@@ -279,14 +283,7 @@ def _member_problem(record: dict, start, n_pins: int, bins: int) -> str | None:
         return "a life that is not a finite number"
     if isinstance(record["blocks"], bool) or not isinstance(record["blocks"], int) or record["blocks"] < 1:
         return "'blocks' is not a whole number >= 1"
-    for name in (
-        "wear_m3_per_cycle",
-        "peak_contact_force_N",
-        "ideal_peak_force_N",
-        "life_wear_m3_per_cycle",
-        "load_arc_deg",
-        "growth_ratio",
-    ):
+    for name in PER_PIN_KEYS:
         value = record[name]
         if not isinstance(value, list) or len(value) != n_pins or not _finite(value):
             return f"{name!r} is not {n_pins} finite number(s)"
