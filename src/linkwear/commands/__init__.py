@@ -14,4 +14,5 @@ MODULES = (
     "walker",
     "clearance",
     "materials",
+    "explore",
 )
