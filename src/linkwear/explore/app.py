@@ -126,7 +126,7 @@ class ExplorerApp:
             text.on_change("value", self._guarded(self._on_text, key))
         if self.subject.kind == "walker":
             self.fields["load"][0].disabled = self.fields["load"][1].disabled = True
-            self.fields["load"][2].text = "a walker's feet carry its weight (ground contact); no stance load"
+            _say(self.fields["load"][2], "a walker's feet carry its weight (ground contact); no stance load")
         self.assembly = Select(
             title="assembly mode", value=design.assembly, options=list(self.subject.assemblies), name="assembly"
         )
@@ -148,7 +148,7 @@ class ExplorerApp:
         self.download.js_on_change("data", CustomJS(args={"src": self.download}, code=_DOWNLOAD_JS))
         if export_function() is None:
             self.export_button.disabled = True
-            self.export_message.text = "export not available (linkwear.report.parts_files is not installed)"
+            _say(self.export_message, "export not available (linkwear.report.parts_files is not installed)")
         self.export_button.on_click(self._guarded(self._on_export, "export", "plain"))
 
     def _build_views(self):
@@ -265,6 +265,7 @@ class ExplorerApp:
         doc.title = f"linkwear explore: {self.subject.name}"
         doc.add_root(self.layout())
         doc.add_root(self.download)
+        doc.js_on_event("document_ready", CustomJS(args={"url": self.url}, code=_URL_JS))
         return doc
 
     # ------------------------------------------------------------------ callbacks
@@ -290,7 +291,7 @@ class ExplorerApp:
 
     def _message(self, key, text: str):
         target = self.fields[key][2] if key in self.fields else self.status
-        target.text = html.escape(text)
+        _say(target, html.escape(text))
 
     def _on_slider(self, key, attr, old, new):
         self._message(key, "")
@@ -354,7 +355,7 @@ class ExplorerApp:
             self.baseline_view = self.view
             self._draw_ghost()
             self._draw_metrics()
-            self.status.text = "pinned this design as the baseline"
+            _say(self.status, "pinned this design as the baseline")
 
     def _on_angle(self, key, attr, old, new):
         self._draw_pose()
@@ -381,7 +382,7 @@ class ExplorerApp:
         )
         self._sync_fields(design)
         self._show(design)
-        self.status.text = f"loaded {html.escape(self.front.labels[index])} from the front"
+        _say(self.status, f"loaded {html.escape(self.front.labels[index])} from the front")
 
     def _on_export(self, key):
         export = export_function()
@@ -391,7 +392,7 @@ class ExplorerApp:
 
         name, data, mime = export_file(export, self.subject, self.view.design, self.export_format.value)
         self.download.data = {"name": [name], "content": [base64.b64encode(data).decode("ascii")], "mime": [mime]}
-        self.export_message.text = f"exported {html.escape(name)} ({len(data)} bytes)"
+        _say(self.export_message, f"exported {html.escape(name)} ({len(data)} bytes)")
 
     # ------------------------------------------------------------------ showing
     def _from_query(self, start: Design, query) -> Design:
@@ -428,7 +429,7 @@ class ExplorerApp:
             self.view = view
             self._clear_failure()
             self._draw_all()
-            self.status.text = getattr(self, "_query_error", "") and html.escape(self._query_error)
+            _say(self.status, html.escape(getattr(self, "_query_error", "")))
             self._query_error = ""
         else:
             self._draw_failure(view)
@@ -493,9 +494,10 @@ class ExplorerApp:
         from . import drawing
 
         self.fail_label.text = drawing.short_failure(view)
-        self.status.text = (
+        _say(
+            self.status,
             f"<span style='color:{FAIL}'><b>does not assemble</b>: {html.escape(view.message)} "
-            "The last good design stays drawn.</span>"
+            "The last good design stays drawn.</span>",
         )
         spans = drawing.failure_spans(view)
         for n, box in enumerate(self.fail_boxes):  # two per cycle plot: a range across 0 deg is two spans
@@ -510,6 +512,11 @@ class ExplorerApp:
         for box in self.fail_boxes:
             box.visible = False
         self.sources["wedge"].data = {"x": [], "y": [], "start": [], "end": []}
+
+
+def _say(div, text_html: str):
+    """Set a message Div: its text in a ``span.lw-text`` (which the tests read), or nothing."""
+    div.text = f"<span class='lw-text'>{text_html}</span>" if text_html else ""
 
 
 def _empty() -> dict:
