@@ -28,8 +28,6 @@ from bokeh.models import (
     Select,
     Slider,
     Span,
-    TabPanel,
-    Tabs,
     TapTool,
     TextInput,
     Toggle,
@@ -84,8 +82,16 @@ def export_function():
 
 def _field(name: str, title: str, value: float, low: float, high: float, step: float):
     """A slider, a number field and its (empty) inline message, named for the page and the tests."""
-    slider = Slider(title=title, start=low, end=high, value=value, step=step, width=200, name=f"slider-{name}",
-        css_classes=[f"lw-slider-{name}"])
+    slider = Slider(
+        title=title,
+        start=low,
+        end=high,
+        value=value,
+        step=step,
+        width=200,
+        name=f"slider-{name}",
+        css_classes=[f"lw-slider-{name}"],
+    )
     text = TextInput(value=f"{value:g}", width=90, name=f"field-{name}", css_classes=[f"lw-field-{name}"])
     message = Div(text="", width=300, name=f"message-{name}", css_classes=["lw-message", f"lw-message-{name}"])
     message.styles = {"color": FAIL, "font-size": "12px"}
@@ -152,9 +158,7 @@ class ExplorerApp:
         self.export_button.on_click(self._guarded(self._on_export, "export", "plain"))
 
     def _build_views(self):
-        self.sources = {
-            k: ColumnDataSource({"xs": [], "ys": []}) for k in ("bars", "ghost_bars", "path", "ghost_path")
-        }
+        self.sources = {k: ColumnDataSource({"xs": [], "ys": []}) for k in ("bars", "ghost_bars", "path", "ghost_path")}
         self.sources["points"] = ColumnDataSource({"x": [], "y": []})
         self.sources["stance"] = ColumnDataSource({"x": [], "y": []})
         self.sources["wedge"] = ColumnDataSource({"x": [], "y": [], "start": [], "end": []})
@@ -183,8 +187,17 @@ class ExplorerApp:
         p.add_glyph(
             src["wedge"],
             AnnularWedge(
-                x="x", y="y", inner_radius=4, outer_radius=14, start_angle="start", end_angle="end",
-                start_angle_units="deg", end_angle_units="deg", fill_color=FAIL, fill_alpha=0.5, line_color=FAIL,
+                x="x",
+                y="y",
+                inner_radius=4,
+                outer_radius=14,
+                start_angle="start",
+                end_angle="end",
+                start_angle_units="deg",
+                end_angle_units="deg",
+                fill_color=FAIL,
+                fill_alpha=0.5,
+                line_color=FAIL,
             ),
         )
         self.fail_label = Label(
@@ -217,12 +230,24 @@ class ExplorerApp:
 
     def _wear_figure(self):
         p = figure(
-            x_range=FactorRange(factors=[]), width=520, height=300, title="wear per pin [mm^3]", name="wear",
+            x_range=FactorRange(factors=[]),
+            width=520,
+            height=300,
+            title="wear per pin [mm^3]",
+            name="wear",
             tools="reset",
         )
         self.sources["wear"] = ColumnDataSource({"pin": [], "wear": [], "ghost": []})
-        p.vbar(x="pin", top="ghost", source=self.sources["wear"], width=0.8, fill_alpha=0, line_color=GHOST,
-               line_dash="dashed", legend_label="baseline")
+        p.vbar(
+            x="pin",
+            top="ghost",
+            source=self.sources["wear"],
+            width=0.8,
+            fill_alpha=0,
+            line_color=GHOST,
+            line_dash="dashed",
+            legend_label="baseline",
+        )
         p.vbar(x="pin", top="wear", source=self.sources["wear"], width=0.55, color="#ff7f0e", legend_label="design")
         p.xaxis.major_label_orientation = math.pi / 3
         p.xaxis.major_label_text_font_size = "9px"
@@ -231,14 +256,21 @@ class ExplorerApp:
 
     def _pareto_figure(self):
         front = self.front
-        p = figure(width=420, height=340, title=f"Pareto front ({front.folder.name})", name="pareto",
-                   tools="tap,reset")
+        p = figure(width=420, height=340, title=f"Pareto front ({front.folder.name})", name="pareto", tools="tap,reset")
         p.xaxis.axis_label, p.yaxis.axis_label = front.x_name, front.y_name
         self.sources["pareto"] = ColumnDataSource(
             {"x": list(front.x), "y": list(front.y), "label": list(front.labels)}, name="pareto-source"
         )
-        p.scatter("x", "y", source=self.sources["pareto"], size=11, color="#9467bd", name="pareto-points",
-                  nonselection_alpha=0.35, selection_color=FAIL)
+        p.scatter(
+            "x",
+            "y",
+            source=self.sources["pareto"],
+            size=11,
+            color="#9467bd",
+            name="pareto-points",
+            nonselection_alpha=0.35,
+            selection_color=FAIL,
+        )
         p.select_one(TapTool).mode = "replace"
         self.sources["pareto"].selected.on_change("indices", self._guarded(self._on_pareto, "pareto"))
         return p
@@ -250,8 +282,12 @@ class ExplorerApp:
         for slider, text, message in self.fields.values():
             controls.append(column(row(slider, text), message, spacing=0))
         controls += [self.pin_button]
-        controls += [row(self.export_format, column(Div(text="&nbsp;", height=10), self.export_button)),
-                     self.export_message, self.revision_div, self.url]
+        controls += [
+            row(self.export_format, column(Div(text="&nbsp;", height=10), self.export_button)),
+            self.export_message,
+            self.revision_div,
+            self.url,
+        ]
         left = column(self.linkage, row(self.angle, self.play), self.metrics)
         right = column(self.forces, self.torque, self.wear)
         parts = [column(*controls, width=360), left, right]
@@ -348,7 +384,11 @@ class ExplorerApp:
 
     def _update(self):
         self._pending = False
-        self._show(self.design)
+        self.doc.hold("combine")  # one message to the page for the whole update
+        try:
+            self._show(self.design)
+        finally:
+            self.doc.unhold()
 
     def _on_pin(self, key):
         if self.view is not None:
@@ -359,6 +399,7 @@ class ExplorerApp:
 
     def _on_angle(self, key, attr, old, new):
         self._draw_pose()
+        self._bump()
 
     def _on_play(self, key, attr, old, new):
         if self.doc is None:
@@ -377,9 +418,9 @@ class ExplorerApp:
             return
         index = int(new[0])
         lengths = self.front.lengths_mm[index]
-        design = self.design.replace(
-            lengths_mm=tuple(lengths.get(n, v) for n, v in zip(self.subject.length_names, self.design.lengths_mm))
-        )
+        names = self.subject.length_names
+        values = tuple(lengths.get(n, v) for n, v in zip(names, self.design.lengths_mm, strict=True))
+        design = self.design.replace(lengths_mm=values)
         self._sync_fields(design)
         self._show(design)
         _say(self.status, f"loaded {html.escape(self.front.labels[index])} from the front")
@@ -434,6 +475,10 @@ class ExplorerApp:
         else:
             self._draw_failure(view)
         self.url.text = model.to_query(self.subject, design)
+        self._bump()
+
+    def _bump(self):
+        """Move the page's revision counter on: set last, so the page knows every change before it has arrived."""
         self.revision += 1
         self.revision_div.text = str(self.revision)
 

@@ -260,7 +260,9 @@ class Subject:
 
         design = self.start()
         try:
-            evaluate_walker(self.walker, np.array(design.lengths_mm)[None] * 1e-3, settings=self.settings(design, "fast"))
+            evaluate_walker(
+                self.walker, np.array(design.lengths_mm)[None] * 1e-3, settings=self.settings(design, "fast")
+            )
         except LinkwearError:
             return False
         with self._lock:
@@ -353,4 +355,3 @@ def speed_slider_range() -> tuple:
     """The crank-speed slider's range [rev/s]."""
     lo, hi = SPEED_RANGE_REV_S
     return max(lo, 0.05), min(hi, 5.0)
-

@@ -42,7 +42,7 @@ def make_document(subject, start, *, front=None, baseline=None):
 def _warm(subject):
     try:
         if subject.warm_fast():
-            log.info("linkwear explore: the fast path is compiled; views now use it")
+            print("linkwear explore: the fast path is compiled; views now use it", file=sys.stderr, flush=True)
     except Exception as exc:  # the dense path goes on serving
         log.warning("linkwear explore: the fast path is not used (%s: %s)", exc.__class__.__name__, exc)
 
@@ -63,7 +63,7 @@ def serve(subject, start, *, front=None, baseline=None, host="127.0.0.1", port=0
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/?{to_query(subject, start)}"
     print(f"linkwear explore: serving {url} (Ctrl+C stops)", flush=True)
-    if subject.kind == "walker":
+    if subject.kind == "walker":  # dense first (no compile); the fast path once compiled
         threading.Thread(target=_warm, args=(subject,), daemon=True).start()
     if open_browser:
         server.io_loop.add_callback(lambda: webbrowser.open(url))
