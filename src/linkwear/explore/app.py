@@ -93,7 +93,8 @@ def _field(name: str, title: str, value: float, low: float, high: float, step: f
         css_classes=[f"lw-slider-{name}"],
     )
     text = TextInput(value=f"{value:g}", width=90, name=f"field-{name}", css_classes=[f"lw-field-{name}"])
-    message = Div(text="", width=300, name=f"message-{name}", css_classes=["lw-message", f"lw-message-{name}"])
+    classes = ["lw-message", f"lw-message-{name}"]
+    message = Div(text="", width=300, height=30, name=f"message-{name}", css_classes=classes)
     message.styles = {"color": FAIL, "font-size": "12px"}
     return slider, text, message
 
@@ -137,8 +138,8 @@ class ExplorerApp:
             title="assembly mode", value=design.assembly, options=list(self.subject.assemblies), name="assembly"
         )
         self.assembly.on_change("value", self._guarded(self._on_assembly, "assembly"))
-        self.status = Div(text="", width=340, name="status", css_classes=["lw-status"])
-        self.total = Div(text="", width=340, name="total-wear", css_classes=["lw-total-wear"])
+        self.status = Div(text="", width=340, height=64, name="status", css_classes=["lw-status"])
+        self.total = Div(text="", width=340, height=22, name="total-wear", css_classes=["lw-total-wear"])
         self.revision_div = Div(text="0", visible=False, name="revision", css_classes=["lw-revision"])
         self.url = Div(text="", visible=False, name="url")
         self.url.js_on_change("text", CustomJS(args={"url": self.url}, code=_URL_JS))
@@ -149,7 +150,7 @@ class ExplorerApp:
     def _build_export(self):
         self.export_format = Select(title="export", value="dxf", options=["dxf", "svg", "csv"], width=80)
         self.export_button = Button(label="Export", width=90, name="export", button_type="primary")
-        self.export_message = Div(text="", width=300, name="export-message", css_classes=["lw-export-message"])
+        self.export_message = Div(text="", width=300, height=36, name="export-message")
         self.download = ColumnDataSource({"name": [], "content": [], "mime": []}, name="download")
         self.download.js_on_change("data", CustomJS(args={"src": self.download}, code=_DOWNLOAD_JS))
         if export_function() is None:
@@ -165,7 +166,7 @@ class ExplorerApp:
         self.linkage = self._linkage_figure()
         self.forces, self.torque = self._cycle_figures()
         self.wear = self._wear_figure()
-        self.metrics = Div(text="", width=420, name="metrics", css_classes=["lw-metrics"])
+        self.metrics = Div(text="", width=420, height=220, name="metrics", css_classes=["lw-metrics"])
         self.angle = Slider(title="crank angle [deg]", start=0, end=359, step=1, value=0, width=300, name="angle")
         self.angle.on_change("value", self._guarded(self._on_angle, "angle"))
         self.play = Toggle(label="Play", width=70, name="play")
@@ -212,12 +213,11 @@ class ExplorerApp:
         forces.xaxis.axis_label, forces.yaxis.axis_label = "crank angle [deg]", "|F| [N]"
         torque = figure(width=520, height=220, title="crank torque", name="torque", tools="reset,pan")
         torque.xaxis.axis_label, torque.yaxis.axis_label = "crank angle [deg]", "torque [N m]"
-        self.sources["forces"] = ColumnDataSource({"xs": [], "ys": [], "color": []})
-        self.sources["ghost_forces"] = ColumnDataSource({"xs": [], "ys": []})
+        self.sources["forces"] = ColumnDataSource({"x": []})  # one column per pin: p0, p1, ... (_force_lines)
+        self.sources["ghost_forces"] = ColumnDataSource({"x": []})
         self.sources["torque"] = ColumnDataSource({"x": [], "y": []})
         self.sources["ghost_torque"] = ColumnDataSource({"x": [], "y": []})
-        forces.multi_line("xs", "ys", source=self.sources["ghost_forces"], color=GHOST, alpha=0.6, line_dash="dashed")
-        forces.multi_line("xs", "ys", source=self.sources["forces"], color="color")
+        self._n_force_lines = 0
         torque.line("x", "y", source=self.sources["ghost_torque"], color=GHOST, line_dash="dashed")
         torque.line("x", "y", source=self.sources["torque"], color="#d62728", line_width=2)
         self.cursors = [Span(location=0, dimension="height", line_color="#555555", line_dash="dotted") for _ in "ab"]
@@ -470,6 +470,8 @@ class ExplorerApp:
             self.view = view
             self._clear_failure()
             self._draw_all()
+            if baseline is not None:
+                self._draw_ghost()
             _say(self.status, html.escape(getattr(self, "_query_error", "")))
             self._query_error = ""
         else:
@@ -483,19 +485,27 @@ class ExplorerApp:
         self.revision_div.text = str(self.revision)
 
     def _draw_all(self):
+        """Draw the current design (the ghost is drawn only when the baseline changes: :meth:`_draw_ghost`)."""
         view = self.view
         from . import drawing
 
         self.sources["path"].data = drawing.foot_paths(view)
         self.sources["stance"].data = drawing.stance_points(view)
-        colors = [Category10_10[n % 10] for n in range(len(view.pin_names))]
-        self.sources["forces"].data = {**drawing.cycle_lines(view), "color": colors}
+        self._force_lines(len(view.pin_names))
+        self.sources["forces"].data = drawing.cycle_columns(view)
         self.sources["torque"].data = {"x": view.theta_deg, "y": view.torque_Nm}
         self._draw_wear()
         self._draw_pose()
-        self._draw_ghost()
         self._draw_metrics()
         self.total.text = f"total wear: <b>{view.total_wear_text}</b> mm<sup>3</sup>"
+
+    def _force_lines(self, n: int):
+        """One line per pin on the force plot, and its ghost (a column each: cheaper to send and draw than a
+        multi-line of ragged arrays)."""
+        for k in range(self._n_force_lines, n):
+            self.forces.line("x", f"p{k}", source=self.sources["ghost_forces"], color=GHOST, line_dash="dashed")
+            self.forces.line("x", f"p{k}", source=self.sources["forces"], color=Category10_10[k % 10])
+        self._n_force_lines = max(self._n_force_lines, n)
 
     def _draw_wear(self):
         view, ghost = self.view, self.baseline_view
@@ -525,10 +535,12 @@ class ExplorerApp:
         if ghost is None or not ghost.ok:
             return
         self.sources["ghost_path"].data = drawing.foot_paths(ghost)
-        self.sources["ghost_forces"].data = drawing.cycle_lines(ghost)
+        self._force_lines(len(ghost.pin_names))
+        self.sources["ghost_forces"].data = drawing.cycle_columns(ghost)
         self.sources["ghost_torque"].data = {"x": ghost.theta_deg, "y": ghost.torque_Nm}
-        self._draw_wear()
-        self._draw_pose()
+        if self.view is not None:
+            self._draw_wear()
+            self._draw_pose()
 
     def _draw_metrics(self):
         from . import drawing

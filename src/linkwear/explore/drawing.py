@@ -48,10 +48,11 @@ def stance_points(view: View) -> dict:
     return {"x": at[:, 0], "y": at[:, 1]}
 
 
-def cycle_lines(view: View) -> dict:
-    """One line per pin of its force magnitude [N] against the crank angle [deg]."""
-    theta = view.theta_deg
-    return {"xs": [theta] * view.pin_force_N.shape[1], "ys": list(view.pin_force_N.T)}
+def cycle_columns(view: View) -> dict:
+    """The crank angle ``x`` [deg] and one column ``p0``, ``p1``, ... per pin of its force magnitude [N]."""
+    out = {"x": view.theta_deg}
+    out.update({f"p{k}": view.pin_force_N[:, k] for k in range(view.pin_force_N.shape[1])})
+    return out
 
 
 def failure_spans(view: View) -> list:
