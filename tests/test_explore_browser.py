@@ -224,7 +224,9 @@ def test_the_exported_dxf_downloads_and_its_holes_are_the_link_lengths(page, tmp
     path = tmp_path / download.value.suggested_filename
     download.value.save_as(path)
     assert path.suffix == ".dxf"
-    holes = np.array([e.dxf.center[:2] for e in ezdxf.readfile(path).modelspace().query("CIRCLE[layer=='HOLES']")])
+    circles = ezdxf.readfile(path).modelspace().query("CIRCLE[layer=='HOLES']")
+    holes = np.array([(e.dxf.center.x, e.dxf.center.y) for e in circles])
     distances = np.linalg.norm(holes[:, None] - holes[None], axis=-1)
-    for name in ("b", "c", "d", "e", "f", "g", "h", "i", "j", "k", "m"):  # the links that are bars of a part
+    # every link between two joints (h and i end at the foot point, a plate corner with no hole)
+    for name in ("b", "c", "d", "e", "f", "g", "j", "k", "m"):
         assert np.abs(distances - BASE[name]).min() <= 1e-6, name
