@@ -166,7 +166,7 @@ class ExplorerApp:
         self.linkage = self._linkage_figure()
         self.forces, self.torque = self._cycle_figures()
         self.wear = self._wear_figure()
-        self.metrics = Div(text="", width=420, height=220, name="metrics", css_classes=["lw-metrics"])
+        self.metrics = self._metrics_figure()
         self.angle = Slider(title="crank angle [deg]", start=0, end=359, step=1, value=0, width=300, name="angle")
         self.angle.on_change("value", self._guarded(self._on_angle, "angle"))
         self.play = Toggle(label="Play", width=70, name="play")
@@ -209,7 +209,8 @@ class ExplorerApp:
         return p
 
     def _cycle_figures(self):
-        forces = figure(width=520, height=250, title="pin forces over the cycle", name="forces", tools="reset,pan")
+        title = "pin forces over the cycle" if self.subject.kind == "leg" else "each leg's largest pin force"
+        forces = figure(width=520, height=250, title=title, name="forces", tools="reset,pan")
         forces.xaxis.axis_label, forces.yaxis.axis_label = "crank angle [deg]", "|F| [N]"
         torque = figure(width=520, height=220, title="crank torque", name="torque", tools="reset,pan")
         torque.xaxis.axis_label, torque.yaxis.axis_label = "crank angle [deg]", "torque [N m]"
@@ -252,6 +253,22 @@ class ExplorerApp:
         p.xaxis.major_label_orientation = math.pi / 3
         p.xaxis.major_label_text_font_size = "9px"
         p.legend.location, p.legend.label_text_font_size = "top_right", "10px"
+        return p
+
+    def _metrics_figure(self):
+        """The gait metrics as text on a canvas (a change repaints it; a Div's would lay out the whole page)."""
+        p = figure(width=440, height=230, x_range=(0, 3.2), y_range=(0, 10.5), toolbar_location=None, name="metrics")
+        p.axis.visible = p.grid.visible = False
+        p.outline_line_color = None
+        self.sources["metrics"] = ColumnDataSource(
+            {"y": [], "name": [], "value": [], "ghost": []}, name="metrics-source"
+        )
+        style = {"source": self.sources["metrics"], "y": "y", "text_font_size": "12px", "text_baseline": "middle"}
+        p.text(x=0.02, text="name", **style)
+        p.text(x=2.2, text="value", text_align="right", text_font_style="bold", **style)
+        p.text(x=3.15, text="ghost", text_align="right", text_color=GHOST, **style)
+        head = {"y": [10], "name": ["metric"], "value": ["design"], "ghost": ["baseline"]}
+        p.text(x=0.02, y="y", text="name", text_font_style="bold", text_font_size="12px", source=ColumnDataSource(head))
         return p
 
     def _pareto_figure(self):
@@ -491,7 +508,7 @@ class ExplorerApp:
 
         self.sources["path"].data = drawing.foot_paths(view)
         self.sources["stance"].data = drawing.stance_points(view)
-        self._force_lines(len(view.pin_names))
+        self._force_lines(view.pin_force_N.shape[1])
         self.sources["forces"].data = drawing.cycle_columns(view)
         self.sources["torque"].data = {"x": view.theta_deg, "y": view.torque_Nm}
         self._draw_wear()
@@ -535,7 +552,7 @@ class ExplorerApp:
         if ghost is None or not ghost.ok:
             return
         self.sources["ghost_path"].data = drawing.foot_paths(ghost)
-        self._force_lines(len(ghost.pin_names))
+        self._force_lines(ghost.pin_force_N.shape[1])
         self.sources["ghost_forces"].data = drawing.cycle_columns(ghost)
         self.sources["ghost_torque"].data = {"x": ghost.theta_deg, "y": ghost.torque_Nm}
         if self.view is not None:
@@ -545,7 +562,7 @@ class ExplorerApp:
     def _draw_metrics(self):
         from . import drawing
 
-        self.metrics.text = drawing.metrics_table(self.view, self.baseline_view)
+        self.sources["metrics"].data = drawing.metrics_columns(self.view, self.baseline_view)
 
     def _draw_failure(self, view: View):
         from . import drawing

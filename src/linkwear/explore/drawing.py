@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import html
-
 import numpy as np
 
 from .model import View
@@ -89,15 +87,15 @@ def short_failure(view: View) -> str:
     return f"does not assemble: step {step} fails at crank angles {ranges} deg (drawn: the last good design)"
 
 
-def metrics_table(view: View | None, baseline: View | None) -> str:
-    """The gait metrics as an HTML table, with the baseline's beside them."""
+def metrics_columns(view: View | None, baseline: View | None) -> dict:
+    """The gait metrics, one row each from the top: ``name``, the design's ``value``, the baseline's ``ghost``."""
     if view is None:
-        return ""
+        return {"y": [], "name": [], "value": [], "ghost": []}
     base = dict(baseline.metrics) if baseline is not None and baseline.ok else {}
-    rows = "".join(
-        f"<tr><td>{html.escape(name)}</td><td style='text-align:right'><b>{html.escape(value)}</b></td>"
-        f"<td style='text-align:right;color:#888'>{html.escape(base.get(name, ''))}</td></tr>"
-        for name, value in view.metrics
-    )
-    head = "<tr><th style='text-align:left'>metric</th><th>design</th><th style='color:#888'>baseline</th></tr>"
-    return f"<table class='lw-metrics-table' style='font-size:12px'>{head}{rows}</table>"
+    names = [name for name, _ in view.metrics]
+    return {
+        "y": [9.0 - n for n in range(len(names))],
+        "name": names,
+        "value": [value for _, value in view.metrics],
+        "ghost": [base.get(name, "") for name in names],
+    }

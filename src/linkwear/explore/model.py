@@ -65,8 +65,12 @@ class Pose:
 
 @dataclass(frozen=True)
 class View:
-    """What the page draws for one design. ``ok`` False: ``message`` names the failing step and ``failure`` is the
-    report of :meth:`linkwear.evaluate.Evaluation.failure` (``angles_deg`` its crank-angle ranges)."""
+    """What the page draws for one design.
+
+    ``pin_force_N`` (n_theta, n_line) [N] is every pin's force magnitude for a leg, and each leg's largest pin
+    force for a walker (whose ``wear_mm3`` still has every pin). ``ok`` False: ``message`` names the failing
+    step and ``failure`` is the report of :meth:`linkwear.evaluate.Evaluation.failure` (``angles_deg`` its
+    crank-angle ranges)."""
 
     design: Design
     ok: bool
@@ -74,7 +78,7 @@ class View:
     failure: dict | None = None
     theta_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
     poses: tuple = ()
-    pin_names: tuple = ()
+    pin_names: tuple = ()  # of the wear bars
     pin_force_N: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     wear_mm3: np.ndarray = field(default_factory=lambda: np.zeros(0))
     torque_Nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -238,7 +242,7 @@ class Subject:
             theta_deg=np.degrees(wev.theta),
             poses=tuple(_pose(ev) for ev in wev.legs),
             pin_names=tuple(names),
-            pin_force_N=np.concatenate([ev.pin_force_mag[0] for ev in wev.legs], axis=1),
+            pin_force_N=np.stack([ev.pin_force_mag[0].max(axis=1) for ev in wev.legs], axis=1),
             wear_mm3=np.concatenate([ev.wear_mean[0] for ev in wev.legs]) * 1e9,
             torque_Nm=wev.crank_torque[0],
             metrics=_walker_metrics(summary),
