@@ -32,14 +32,15 @@ TARGETS_MS = {"jansen": 150.0, "strandbeest-12": 300.0}
 
 _CHANGE_JS = """async ([name, value]) => {
   const doc = Bokeh.documents[0];
-  const rev = doc.get_model_by_name("revision");
-  const before = Number(rev.text);
+  const state = doc.get_model_by_name("state");
+  const before = state.data.revision[0];
+  const answered = new Promise((resolve) => {
+    const done = () => { if (state.data.revision[0] > before) resolve(); };
+    state.change.connect(done);  // no polling: the page stays idle while the server works
+  });
   const t0 = performance.now();
   doc.get_model_by_name(name).value = value;
-  await new Promise((resolve) => {
-    const check = () => (Number(rev.text) > before ? resolve() : setTimeout(check, 0));
-    check();
-  });
+  await answered;
   await new Promise((resolve) => requestAnimationFrame(() => resolve()));
   return performance.now() - t0;
 }"""
@@ -75,7 +76,11 @@ def measure(browser, subject: str, changes: int, folder: Path) -> list:
             print(f"bench_explore: {subject}: the fast path did not compile; timing the dense path")
         page = browser.new_page(viewport={"width": 1500, "height": 1100})
         page.goto(url)
-        page.wait_for_selector(".lw-total-wear b", timeout=60_000)
+        page.wait_for_function(
+            "() => Bokeh.documents.length > 0 && Bokeh.documents[0].get_model_by_name('state').data.revision[0] > 0",
+            timeout=60_000,
+        )
+        page.wait_for_selector(".lw-total-wear input", timeout=60_000)
         times = []
         for n in range(changes + 2):  # two warm-up changes
             value = 41.5 + (0.2 if n % 2 == 0 else -0.2) * (1 + n % 3)

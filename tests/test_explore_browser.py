@@ -40,6 +40,9 @@ BASE |= {"i": 49.0, "j": 50.0, "k": 61.9, "l": 7.8, "m": 15.0}
 FRONT = [("D1", 0.8, 0.9, {"b": 43.0, "j": 51.0}), ("D2", 0.95, 0.7, {"b": 40.0, "k": 60.0})]
 FRONT += [("D3", 1.05, 0.6, {"c": 40.5, "d": 41.0})]
 WAIT_MS = 15_000
+_STATE = "Bokeh.documents[0].get_model_by_name('state').data"
+"""The page's state in the browser: its revision counter (the server sets it last) and its query string."""
+_SHOWN_JS = f"() => Bokeh.documents.length > 0 && {_STATE}.revision[0] > 0"
 
 _POINTS_JS = """(name) => {
   const doc = Bokeh.documents[0];
@@ -108,26 +111,25 @@ def page(browser, server):
     page.on("console", lambda m: page.problems.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: page.problems.append(str(e)))
     page.goto(server["url"])
-    page.wait_for_selector(".lw-total-wear b", timeout=WAIT_MS)
+    page.wait_for_function(_SHOWN_JS, timeout=WAIT_MS)
+    page.locator(".lw-total-wear input").wait_for(timeout=WAIT_MS)
     yield page
     context.close()
 
 
 def _revision(page) -> int:
-    return int(page.evaluate("() => Bokeh.documents[0].get_model_by_name('revision').text"))
+    return int(page.evaluate(f"() => {_STATE}.revision[0]"))
 
 
 def _after(page, action, *, since=None):
     """Run ``action`` and wait for the server's answer (the page's revision counter moves on)."""
     before = _revision(page) if since is None else since
     action()
-    page.wait_for_function(
-        f"() => Number(Bokeh.documents[0].get_model_by_name('revision').text) > {before}", timeout=WAIT_MS
-    )
+    page.wait_for_function(f"() => {_STATE}.revision[0] > {before}", timeout=WAIT_MS)
 
 
 def _total(page) -> str:
-    return page.locator(".lw-total-wear b").inner_text().strip()
+    return page.locator(".lw-total-wear input").input_value().strip()
 
 
 def _evaluate_total(lengths: dict) -> str:
@@ -166,7 +168,7 @@ def test_moving_a_slider_changes_the_total_wear_to_what_evaluate_gives(page):
 
     _after(page, press)
     page.wait_for_function(  # the fifth step's answer (five steps of 0.1 mm)
-        "() => Bokeh.documents[0].get_model_by_name('url').text.includes('c=39.8&')", timeout=WAIT_MS
+        f"() => {_STATE}.url[0].includes('c=39.8&')", timeout=WAIT_MS
     )
     c = _field(page, "c")
     assert math.isclose(c, 39.8, abs_tol=1e-9)

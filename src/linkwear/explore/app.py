@@ -25,6 +25,7 @@ from bokeh.models import (
     Div,
     FactorRange,
     Label,
+    Range1d,
     Select,
     Slider,
     Span,
@@ -45,10 +46,12 @@ log = logging.getLogger("linkwear.explore")
 GHOST = "#9a9a9a"
 FAIL = "#c0392b"
 PLAY_PERIOD_MS = 60
+LINKAGE_ASPECT = 460 / 340
+"""Width / height of the linkage plot's frame (the plot less its axes), for equal scales on x and y."""
 PLAY_STEP_DEG = 6
 
 _URL_JS = """
-const q = url.text;
+const q = state.data.url[0];
 if (q && window.history && window.history.replaceState) {
   window.history.replaceState(null, "", window.location.pathname + "?" + q);
 }
@@ -139,10 +142,18 @@ class ExplorerApp:
         )
         self.assembly.on_change("value", self._guarded(self._on_assembly, "assembly"))
         self.status = Div(text="", width=340, height=64, name="status", css_classes=["lw-status"])
-        self.total = Div(text="", width=340, height=22, name="total-wear", css_classes=["lw-total-wear"])
-        self.revision_div = Div(text="0", visible=False, name="revision", css_classes=["lw-revision"])
-        self.url = Div(text="", visible=False, name="url")
-        self.url.js_on_change("text", CustomJS(args={"url": self.url}, code=_URL_JS))
+        # a disabled field, not a Div: a Div's change lays out the whole page again, a field's does not
+        self.total = TextInput(
+            title="total wear [mm^3]",
+            value="",
+            disabled=True,
+            width=160,
+            name="total-wear",
+            css_classes=["lw-total-wear"],
+        )
+        # the page's revision counter (set last in every answer) and query string: data, not a visible model
+        self.state = ColumnDataSource({"revision": [0], "url": [""]}, name="state")
+        self.state.js_on_change("data", CustomJS(args={"state": self.state}, code=_URL_JS))
         self.pin_button = Button(label="Pin as baseline (ghost)", width=170, name="pin")
         self.pin_button.on_click(self._guarded(self._on_pin, "pin", "plain"))
         self._build_export()
@@ -175,7 +186,13 @@ class ExplorerApp:
 
     def _linkage_figure(self):
         p = figure(
-            width=520, height=420, match_aspect=True, title="linkage", tools="pan,wheel_zoom,reset", name="linkage"
+            width=520,
+            height=420,
+            title="linkage",
+            tools="pan,wheel_zoom,reset",
+            name="linkage",
+            x_range=Range1d(),
+            y_range=Range1d(),
         )
         p.xaxis.axis_label, p.yaxis.axis_label = "x [mm]", "y [mm]"
         src = self.sources
@@ -210,9 +227,11 @@ class ExplorerApp:
 
     def _cycle_figures(self):
         title = "pin forces over the cycle" if self.subject.kind == "leg" else "each leg's largest pin force"
-        forces = figure(width=520, height=250, title=title, name="forces", tools="reset,pan")
+        fixed = {"x_range": Range1d(0, 360), "y_range": Range1d()}
+        forces = figure(width=520, height=250, title=title, name="forces", tools="reset,pan", **fixed)
         forces.xaxis.axis_label, forces.yaxis.axis_label = "crank angle [deg]", "|F| [N]"
-        torque = figure(width=520, height=220, title="crank torque", name="torque", tools="reset,pan")
+        fixed = {"x_range": Range1d(0, 360), "y_range": Range1d()}
+        torque = figure(width=520, height=220, title="crank torque", name="torque", tools="reset,pan", **fixed)
         torque.xaxis.axis_label, torque.yaxis.axis_label = "crank angle [deg]", "torque [N m]"
         self.sources["forces"] = ColumnDataSource({"x": []})  # one column per pin: p0, p1, ... (_force_lines)
         self.sources["ghost_forces"] = ColumnDataSource({"x": []})
@@ -232,6 +251,7 @@ class ExplorerApp:
     def _wear_figure(self):
         p = figure(
             x_range=FactorRange(factors=[]),
+            y_range=Range1d(),
             width=520,
             height=300,
             title="wear per pin [mm^3]",
@@ -302,8 +322,6 @@ class ExplorerApp:
         controls += [
             row(self.export_format, column(Div(text="&nbsp;", height=10), self.export_button)),
             self.export_message,
-            self.revision_div,
-            self.url,
         ]
         left = column(self.linkage, row(self.angle, self.play), self.metrics)
         right = column(self.forces, self.torque, self.wear)
@@ -318,7 +336,8 @@ class ExplorerApp:
         doc.title = f"linkwear explore: {self.subject.name}"
         doc.add_root(self.layout())
         doc.add_root(self.download)
-        doc.js_on_event("document_ready", CustomJS(args={"url": self.url}, code=_URL_JS))
+        doc.add_root(self.state)
+        doc.js_on_event("document_ready", CustomJS(args={"state": self.state}, code=_URL_JS))
         return doc
 
     # ------------------------------------------------------------------ callbacks
@@ -493,13 +512,13 @@ class ExplorerApp:
             self._query_error = ""
         else:
             self._draw_failure(view)
-        self.url.text = model.to_query(self.subject, design)
-        self._bump()
+        self._bump(model.to_query(self.subject, design))
 
-    def _bump(self):
-        """Move the page's revision counter on: set last, so the page knows every change before it has arrived."""
+    def _bump(self, url: str | None = None):
+        """Move the page's revision counter on (and set its query string): set last, so the page knows every
+        change before it has arrived."""
         self.revision += 1
-        self.revision_div.text = str(self.revision)
+        self.state.data = {"revision": [self.revision], "url": [url if url is not None else self.state.data["url"][0]]}
 
     def _draw_all(self):
         """Draw the current design (the ghost is drawn only when the baseline changes: :meth:`_draw_ghost`)."""
@@ -514,7 +533,35 @@ class ExplorerApp:
         self._draw_wear()
         self._draw_pose()
         self._draw_metrics()
-        self.total.text = f"total wear: <b>{view.total_wear_text}</b> mm<sup>3</sup>"
+        self._fit_ranges()
+        self.total.value = view.total_wear_text
+
+    def _fit_ranges(self):
+        """Set the plots' ranges to the design and its ghost, changing them only when the data outgrow or shrink
+        well inside them (:func:`~.drawing.fitted`)."""
+        from . import drawing
+
+        views = [v for v in (self.view, self.baseline_view) if v is not None and v.ok]
+        force = max(float(np.nanmax(v.pin_force_N)) for v in views)
+        low = min(float(np.nanmin(v.torque_Nm)) for v in views)
+        high = max(float(np.nanmax(v.torque_Nm)) for v in views)
+        wear = max(float(np.nanmax(v.wear_mm3)) for v in views)
+        for rng, lo, hi in (
+            (self.forces.y_range, 0.0, force),
+            (self.torque.y_range, low, high),
+            (self.wear.y_range, 0.0, wear),
+        ):
+            new = drawing.fitted((rng.start, rng.end), lo, hi)
+            if new is not None:
+                rng.start, rng.end = new
+        x_lo, x_hi, y_lo, y_hi = drawing.extent(views)
+        box = drawing.fitted((self.linkage.x_range.start, self.linkage.x_range.end), x_lo, x_hi, fill=0.5)
+        if box is not None or drawing.fitted(
+            (self.linkage.y_range.start, self.linkage.y_range.end), y_lo, y_hi, fill=0.5
+        ):
+            (xs, xe), (ys, ye) = drawing.square(x_lo - 10, x_hi + 10, y_lo - 10, y_hi + 10, LINKAGE_ASPECT)
+            self.linkage.x_range.start, self.linkage.x_range.end = xs, xe
+            self.linkage.y_range.start, self.linkage.y_range.end = ys, ye
 
     def _force_lines(self, n: int):
         """One line per pin on the force plot, and its ghost (a column each: cheaper to send and draw than a

@@ -99,3 +99,32 @@ def metrics_columns(view: View | None, baseline: View | None) -> dict:
         "value": [value for _, value in view.metrics],
         "ghost": [base.get(name, "") for name in names],
     }
+
+
+def fitted(current: tuple, lo: float, hi: float, *, pad: float = 0.08, fill: float = 0.6) -> tuple | None:
+    """A plot range for data in [lo, hi]: None (keep ``current``) while the data stay inside it and fill at least
+    ``fill`` of it, else the data's span with ``pad`` of it on each side. Keeping the range keeps the axes, so
+    a small change repaints the lines only."""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return None
+    span = max(hi - lo, 1e-12 + 1e-9 * max(abs(lo), abs(hi)))
+    start, end = current
+    inside = start is not None and end is not None and start <= lo and hi <= end
+    if inside and span >= fill * (end - start):
+        return None
+    return lo - pad * span, hi + pad * span
+
+
+def square(x_lo: float, x_hi: float, y_lo: float, y_hi: float, aspect: float) -> tuple:
+    """Bounds around a box with equal scales on x and y for a frame ``aspect`` = width / height."""
+    cx, cy = (x_lo + x_hi) / 2, (y_lo + y_hi) / 2
+    w, h = x_hi - x_lo, y_hi - y_lo
+    w, h = max(w, h * aspect), max(h, w / aspect)
+    return (cx - w / 2, cx + w / 2), (cy - h / 2, cy + h / 2)
+
+
+def extent(views) -> tuple:
+    """``(x_lo, x_hi, y_lo, y_hi)`` [mm] of every point of every pose of ``views`` over the cycle."""
+    pts = np.concatenate([pose.pos_mm.reshape(-1, 2) for v in views if v is not None and v.ok for pose in v.poses])
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    return float(pts[:, 0].min()), float(pts[:, 0].max()), float(pts[:, 1].min()), float(pts[:, 1].max())
