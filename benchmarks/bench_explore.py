@@ -3,10 +3,11 @@
 Starts the explorer (on 127.0.0.1, a free port) for the Jansen leg and for the 12-leg Strandbeest walker, opens
 it in Debian's headless chromium (Playwright; nothing is downloaded), and times, in the page, from setting a
 length slider's value to the frame drawn after the server's answer (the page's revision counter, which the
-server sets last, has moved on). The walker is timed once its fast path is compiled (the first views come from
-the dense path, which needs no compile). Targets: median <= 150 ms (leg), <= 300 ms (12-leg walker).
+server sets last, has moved on). Each is timed once the server's fast path is compiled and in use (the first
+views come from the dense path, which needs no compile); ``--dense`` times the dense path instead. Targets:
+median <= 150 ms (leg), <= 300 ms (12-leg walker).
 
-    python benchmarks/bench_explore.py [--changes N]
+    python benchmarks/bench_explore.py [--changes N] [--only jansen|strandbeest-12]
 """
 
 from __future__ import annotations
@@ -46,10 +47,11 @@ _CHANGE_JS = """async ([name, value]) => {
 }"""
 
 
-def _start(subject: str, log_path: Path):
+def _start(subject: str, log_path: Path, dense: bool = False):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
     log = log_path.open("w+", encoding="utf-8")
     command = [sys.executable, "-m", "linkwear.cli", "explore", subject, "--no-browser", "--port", "0"]
+    command += ["--dense"] if dense else []
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=log, text=True, env=env)
     match = re.search(r"serving (\S+)", proc.stdout.readline())
     if not match:
@@ -67,12 +69,12 @@ def _wait_for_fast(log_path: Path, timeout_s: float = 300.0) -> bool:
     return False
 
 
-def measure(browser, subject: str, changes: int, folder: Path) -> list:
+def measure(browser, subject: str, changes: int, folder: Path, dense: bool = False) -> list:
     """Milliseconds from each slider change to the frame after the answer, for ``changes`` changes of ``b``."""
     log_path = folder / f"{subject}.log"
-    proc, url, log = _start(subject, log_path)
+    proc, url, log = _start(subject, log_path, dense)
     try:
-        if subject != "jansen" and not _wait_for_fast(log_path):
+        if not dense and not _wait_for_fast(log_path):
             print(f"bench_explore: {subject}: the fast path did not compile; timing the dense path")
         page = browser.new_page(viewport={"width": 1500, "height": 1100})
         page.goto(url)
@@ -98,6 +100,8 @@ def measure(browser, subject: str, changes: int, folder: Path) -> list:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--changes", type=int, default=20, help="slider changes timed per subject (default 20)")
+    parser.add_argument("--dense", action="store_true", help="time the server's dense path (explore --dense)")
+    parser.add_argument("--only", choices=list(TARGETS_MS), help="time one subject only")
     args = parser.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
@@ -105,11 +109,14 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         for subject, target in TARGETS_MS.items():
-            times = measure(browser, subject, args.changes, Path(tmp))
+            if args.only and subject != args.only:
+                continue
+            times = measure(browser, subject, args.changes, Path(tmp), args.dense)
             median = statistics.median(times)
             verdict = "ok" if median <= target else "OVER TARGET"
+            path = "dense" if args.dense else "fast"
             print(
-                f"{subject}: slider change -> updated plots, median {median:.0f} ms "
+                f"{subject} ({path} path): slider change -> updated plots, median {median:.0f} ms "
                 f"(min {min(times):.0f}, max {max(times):.0f}, n={len(times)}; target <= {target:.0f} ms: {verdict})"
             )
         browser.close()

@@ -19,6 +19,11 @@ def register(sub):
     p.add_argument("--angles", type=int, default=None, metavar="N", help="crank angles (default: 361; walker 360)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default: 127.0.0.1, this machine only)")
     p.add_argument("--port", type=int, default=0, metavar="P", help="port (default: 0, a free one)")
+    p.add_argument(
+        "--dense",
+        action="store_true",
+        help="stay on the dense path (default: dense first, then the fast path once it has compiled in the background)",
+    )
     p.add_argument("--no-browser", action="store_true", help="do not open a browser; print the address only")
     p.epilog = "MECHANISM may also be a results folder of 'linkwear optimize' or 'reproduce': its Pareto front."
     p.set_defaults(func=cmd_explore)
@@ -74,5 +79,12 @@ def cmd_explore(args) -> int:
     from ..explore.server import serve
 
     return serve(
-        subject, start, front=front, baseline=baseline, host=args.host, port=args.port, open_browser=not args.no_browser
+        subject,
+        start,
+        front=front,
+        baseline=baseline,
+        host=args.host,
+        port=args.port,
+        open_browser=not args.no_browser,
+        warm=not args.dense,
     )

@@ -188,7 +188,7 @@ class ExplorerApp:
         p = figure(
             width=520,
             height=420,
-            title="linkage",
+            title="linkage: foot path (blue), stance (green), baseline (grey)",
             tools="pan,wheel_zoom,reset",
             name="linkage",
             x_range=Range1d(),
@@ -196,10 +196,10 @@ class ExplorerApp:
         )
         p.xaxis.axis_label, p.yaxis.axis_label = "x [mm]", "y [mm]"
         src = self.sources
-        p.multi_line("xs", "ys", source=src["ghost_path"], color=GHOST, line_dash="dashed", legend_label="baseline")
+        p.multi_line("xs", "ys", source=src["ghost_path"], color=GHOST, line_dash="dashed")
         p.multi_line("xs", "ys", source=src["ghost_bars"], color=GHOST, line_width=3, alpha=0.5)
-        p.multi_line("xs", "ys", source=src["path"], color="#1f77b4", legend_label="foot path")
-        p.scatter("x", "y", source=src["stance"], size=3, color="#2ca02c", legend_label="stance")
+        p.multi_line("xs", "ys", source=src["path"], color="#1f77b4")
+        p.scatter("x", "y", source=src["stance"], size=3, color="#2ca02c")
         p.multi_line("xs", "ys", source=src["bars"], color="#333333", line_width=4)
         p.scatter("x", "y", source=src["points"], size=7, fill_color="white", line_color="#333333")
         p.add_glyph(
@@ -222,7 +222,7 @@ class ExplorerApp:
             x=8, y=8, x_units="screen", y_units="screen", text="", text_color=FAIL, text_font_size="12px"
         )
         p.add_layout(self.fail_label)
-        p.legend.location, p.legend.label_text_font_size = "top_left", "10px"
+        p.grid.visible = False  # grids and legends cost a repaint each; the title says what is what
         return p
 
     def _cycle_figures(self):
@@ -243,6 +243,7 @@ class ExplorerApp:
         self.cursors = [Span(location=0, dimension="height", line_color="#555555", line_dash="dotted") for _ in "ab"]
         self.fail_boxes = [BoxAnnotation(fill_color=FAIL, fill_alpha=0.15, visible=False) for _ in "abcd"]
         for n, p in enumerate((forces, torque)):
+            p.xgrid.visible = False
             p.add_layout(self.cursors[n])
             p.add_layout(self.fail_boxes[2 * n])
             p.add_layout(self.fail_boxes[2 * n + 1])
@@ -254,7 +255,7 @@ class ExplorerApp:
             y_range=Range1d(),
             width=520,
             height=300,
-            title="wear per pin [mm^3]",
+            title="wear per pin [mm^3] (dashed: baseline)",
             name="wear",
             tools="reset",
         )
@@ -267,12 +268,11 @@ class ExplorerApp:
             fill_alpha=0,
             line_color=GHOST,
             line_dash="dashed",
-            legend_label="baseline",
         )
-        p.vbar(x="pin", top="wear", source=self.sources["wear"], width=0.55, color="#ff7f0e", legend_label="design")
+        p.vbar(x="pin", top="wear", source=self.sources["wear"], width=0.55, color="#ff7f0e")
         p.xaxis.major_label_orientation = math.pi / 3
         p.xaxis.major_label_text_font_size = "9px"
-        p.legend.location, p.legend.label_text_font_size = "top_right", "10px"
+        p.grid.visible = False
         return p
 
     def _metrics_figure(self):

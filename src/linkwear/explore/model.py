@@ -193,19 +193,26 @@ class Subject:
         )
 
     # ------------------------------------------------------------------ views
-    def view(self, design: Design) -> View:
-        """Evaluate ``design`` (checked first) and return what the page draws."""
+    def view(self, design: Design, method: str | None = None) -> View:
+        """Evaluate ``design`` (checked first) and return what the page draws (``method``: default
+        :attr:`method`, the dense path until :meth:`warm_fast` has switched it)."""
         design = self.check(design)
         lengths = np.array(design.lengths_mm) * 1e-3
-        with self._lock:
-            if self.walker is None:
-                return self._leg_view(design, lengths)
-            return self._walker_view(design, lengths)
+        settings = self.settings(design, method)
+        if method is None:
+            with self._lock:
+                return self._view(design, lengths, settings)
+        return self._view(design, lengths, settings)
 
-    def _leg_view(self, design: Design, lengths) -> View:
+    def _view(self, design, lengths, settings) -> View:
+        if self.walker is None:
+            return self._leg_view(design, lengths, settings)
+        return self._walker_view(design, lengths, settings)
+
+    def _leg_view(self, design: Design, lengths, settings) -> View:
         from ..records import evaluation_record
 
-        ev = evaluate(self.mechanism, lengths[None], assembly=design.assembly, settings=self.settings(design))
+        ev = evaluate(self.mechanism, lengths[None], assembly=design.assembly, settings=settings)
         if not ev.assembles[0]:
             report = ev.failure(0)
             text = assembly_failure_text(self.mechanism.name, ev.assembly, report)
@@ -225,10 +232,10 @@ class Subject:
             total_wear_mm3=record["wear_total_mean_m3"] * 1e9,
         )
 
-    def _walker_view(self, design: Design, lengths) -> View:
+    def _walker_view(self, design: Design, lengths, settings) -> View:
         from ..evaluate_walker import evaluate_walker, machine_summary
 
-        wev = evaluate_walker(self.walker, lengths[None], settings=self.settings(design))
+        wev = evaluate_walker(self.walker, lengths[None], settings=settings)
         if not wev.assembles[0]:
             bad = next(ev for ev in wev.legs if not ev.assembles[0])
             report = bad.failure(0)
@@ -250,28 +257,28 @@ class Subject:
         )
 
     def warm_fast(self) -> bool:
-        """Compile the fast path (walkers only; a leg's dense path is fast enough) and switch to it.
+        """Compile the fast path and switch to it if it gives the dense path's numbers for the start design.
 
-        Run in a background thread: the first views come from the dense path, which needs no compile; the
-        fast path gives the same numbers (to round-off) in a fraction of the time once compiled."""
-        if self.walker is None:
-            return False
+        Run in a background thread: the first views come from the dense path, which needs no compile; once
+        compiled, the fast path gives the same numbers (to 1e-9 relative, ``tests/test_fast.py``) in a fraction
+        of the time. A mechanism the fast path does not run (sliders, too many bodies) stays on the dense path.
+        """
         from .. import fast
 
         if not fast.AVAILABLE:
             return False
-        from ..evaluate_walker import evaluate_walker
-
         design = self.start()
         try:
-            evaluate_walker(
-                self.walker, np.array(design.lengths_mm)[None] * 1e-3, settings=self.settings(design, "fast")
-            )
-        except LinkwearError:
-            return False
+            dense = self.view(design, "dense")
+            quick = self.view(design, "fast")
+        except (LinkwearError, ValueError, TypeError):
+            quick = None
+        agree = quick is not None and dense.ok and quick.ok
+        agree = agree and math.isclose(quick.total_wear_mm3, dense.total_wear_mm3, rel_tol=1e-9)
+        agree = agree and np.allclose(quick.pin_force_N, dense.pin_force_N, rtol=1e-7, atol=1e-9)
         with self._lock:
-            self.method = "fast"
-        return True
+            self.method = "fast" if agree else "dense"
+        return agree
 
 
 def _walker_angles() -> int:

@@ -47,8 +47,9 @@ def _warm(subject):
         log.warning("linkwear explore: the fast path is not used (%s: %s)", exc.__class__.__name__, exc)
 
 
-def serve(subject, start, *, front=None, baseline=None, host="127.0.0.1", port=0, open_browser=True) -> int:
-    """Serve until interrupted; prints the page's address (with the starting design's query) first."""
+def serve(subject, start, *, front=None, baseline=None, host="127.0.0.1", port=0, open_browser=True, warm=True) -> int:
+    """Serve until interrupted; prints the page's address (with the starting design's query) first. ``warm``:
+    compile the fast path in a background thread and use it once it agrees with the dense path."""
     from bokeh.application import Application
     from bokeh.application.handlers.function import FunctionHandler
     from bokeh.server.server import Server
@@ -63,7 +64,7 @@ def serve(subject, start, *, front=None, baseline=None, host="127.0.0.1", port=0
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{port}/?{to_query(subject, start)}"
     print(f"linkwear explore: serving {url} (Ctrl+C stops)", flush=True)
-    if subject.kind == "walker":  # dense first (no compile); the fast path once compiled
+    if warm:  # the dense path first (no compile before the first view); the fast path once compiled
         threading.Thread(target=_warm, args=(subject,), daemon=True).start()
     if open_browser:
         server.io_loop.add_callback(lambda: webbrowser.open(url))
