@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -138,3 +139,16 @@ def test_a_walker_view_gives_the_machine_s_total_wear():
     )
     assert view.ok and len(view.poses) == len(wev.groups)
     assert math.isclose(view.total_wear_mm3, machine_summary(wev)["machine_wear_total"][0] * 1e9, rel_tol=1e-12)
+
+
+def test_without_bokeh_the_command_says_what_to_install(monkeypatch, capsys):
+    import docrun
+
+    from linkwear.cli import main
+
+    monkeypatch.setitem(sys.modules, "bokeh", None)  # `import bokeh` raises ImportError
+    assert main(["explore", "jansen", "--no-browser"]) == 2
+    message = capsys.readouterr().err
+    assert "pip install '.[explore]'" in message and message.count("\n") == 1
+    for requirement in docrun.extras()["explore"]:
+        assert requirement in message

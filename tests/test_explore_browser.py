@@ -182,6 +182,8 @@ def test_a_design_that_does_not_assemble_says_where_and_keeps_the_last_good_one(
     _after(page, lambda: _type(page, "b", "80"))
     status = page.locator(".lw-status .lw-text").inner_text()
     assert "does not assemble" in status and "step 'J2'" in status and "147.6-235.3" in status
+    drawn = page.evaluate("() => Bokeh.documents[0].get_model_by_name('failure').text")
+    assert "step J2" in drawn and "148-235" in drawn  # on the drawing too
     assert _total(page) == good  # the page never blanks
     assert page.problems == []
 

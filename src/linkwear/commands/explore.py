@@ -7,6 +7,9 @@ from pathlib import Path
 from ..errors import InvalidInputError
 from .common import add_design_options, design_lengths, names_walker
 
+INSTALL_HINT = "pip install 'bokeh>=3.4,<4' (in a clone of linkwear: pip install '.[explore]')"
+"""How to get Bokeh: the requirement of the ``explore`` extra in pyproject.toml."""
+
 HELP = "change a design's lengths in the browser and watch its foot path, forces and wear live"
 
 
@@ -74,7 +77,16 @@ def _designs(subject, args, front):
     return start, front, baseline
 
 
+def _check_bokeh():
+    try:
+        import bokeh  # noqa: F401
+    except ImportError:
+        message = f"linkwear explore needs the optional package bokeh; install it with: {INSTALL_HINT}"
+        raise InvalidInputError(message) from None
+
+
 def cmd_explore(args) -> int:
+    _check_bokeh()
     subject, start, front, baseline = prepare(args)
     from ..explore.server import serve
 

@@ -219,7 +219,14 @@ class ExplorerApp:
             ),
         )
         self.fail_label = Label(
-            x=8, y=8, x_units="screen", y_units="screen", text="", text_color=FAIL, text_font_size="12px"
+            x=8,
+            y=8,
+            x_units="screen",
+            y_units="screen",
+            text="",
+            text_color=FAIL,
+            text_font_size="12px",
+            name="failure",
         )
         p.add_layout(self.fail_label)
         p.grid.visible = False  # grids and legends cost a repaint each; the title says what is what
