@@ -257,14 +257,17 @@ class ExplorerApp:
         return forces, torque
 
     def _wear_figure(self):
+        walker = self.subject.kind == "walker"
+        title = "wear per pin [mm^3] (dashed: baseline)" + ("; leg after leg (hover: the pin)" if walker else "")
         p = figure(
             x_range=FactorRange(factors=[]),
             y_range=Range1d(),
             width=520,
             height=300,
-            title="wear per pin [mm^3] (dashed: baseline)",
+            title=title,
             name="wear",
-            tools="reset",
+            tools="reset,hover",
+            tooltips=[("pin", "@pin"), ("wear [mm^3]", "@wear{0.0000e+0}"), ("baseline", "@ghost{0.0000e+0}")],
         )
         self.sources["wear"] = ColumnDataSource({"pin": [], "wear": [], "ghost": []})
         p.vbar(
@@ -278,13 +281,13 @@ class ExplorerApp:
         )
         p.vbar(x="pin", top="wear", source=self.sources["wear"], width=0.55, color="#ff7f0e")
         p.xaxis.major_label_orientation = math.pi / 3
-        p.xaxis.major_label_text_font_size = "9px"
+        p.xaxis.major_label_text_font_size = "0px" if walker else "9px"  # a walker's 60 pins: hover names them
         p.grid.visible = False
         return p
 
     def _metrics_figure(self):
         """The gait metrics as text on a canvas (a change repaints it; a Div's would lay out the whole page)."""
-        p = figure(width=440, height=230, x_range=(0, 3.2), y_range=(0, 10.5), toolbar_location=None, name="metrics")
+        p = figure(width=440, height=230, x_range=(0, 3.2), y_range=(-0.2, 10.8), toolbar_location=None, name="metrics")
         p.axis.visible = p.grid.visible = False
         p.outline_line_color = None
         self.sources["metrics"] = ColumnDataSource(
@@ -295,7 +298,10 @@ class ExplorerApp:
         p.text(x=2.2, text="value", text_align="right", text_font_style="bold", **style)
         p.text(x=3.15, text="ghost", text_align="right", text_color=GHOST, **style)
         head = {"y": [10], "name": ["metric"], "value": ["design"], "ghost": ["baseline"]}
-        p.text(x=0.02, y="y", text="name", text_font_style="bold", text_font_size="12px", source=ColumnDataSource(head))
+        head_style = {"source": ColumnDataSource(head), "y": "y", "text_font_size": "12px", "text_font_style": "bold"}
+        p.text(x=0.02, text="name", **head_style)
+        p.text(x=2.2, text="value", text_align="right", **head_style)
+        p.text(x=3.15, text="ghost", text_align="right", text_color=GHOST, **head_style)
         return p
 
     def _pareto_figure(self):

@@ -84,7 +84,7 @@ def short_failure(view: View) -> str:
     report = view.failure or {}
     ranges = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in report.get("angles_deg", []))
     step = report.get("step", "?")
-    return f"does not assemble: step {step} fails at crank angles {ranges} deg (drawn: the last good design)"
+    return f"does not assemble: step {step} fails at {ranges} deg (drawn: the last good design)"
 
 
 def metrics_columns(view: View | None, baseline: View | None) -> dict:
