@@ -152,3 +152,17 @@ def test_without_bokeh_the_command_says_what_to_install(monkeypatch, capsys):
     assert "pip install '.[explore]'" in message and message.count("\n") == 1
     for requirement in docrun.extras()["explore"]:
         assert requirement in message
+
+
+def test_a_port_in_use_is_one_line(capsys):
+    import socket
+
+    from linkwear.cli import main
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["explore", "jansen", "--no-browser", "--port", str(port)]) == 2
+    message = capsys.readouterr().err
+    assert f"port {port}" in message and message.count("\n") == 1

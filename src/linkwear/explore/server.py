@@ -14,7 +14,12 @@ def free_port(host: str, port: int) -> int:
     """``port``, or for 0 a free port on ``host`` (bound and released: the server binds it right after)."""
     from bokeh.server.util import bind_sockets
 
-    sockets, actual = bind_sockets(host, port)
+    from ..errors import InvalidInputError
+
+    try:
+        sockets, actual = bind_sockets(host, port)
+    except OSError as exc:
+        raise InvalidInputError(f"The '--port' option: cannot listen on {host} port {port} ({exc.strerror}).") from None
     for sock in sockets:
         sock.close()
     return int(actual)
@@ -58,6 +63,8 @@ def serve(subject, start, *, front=None, baseline=None, host="127.0.0.1", port=0
 
     port = free_port(host, port)
     origins = [f"{host}:{port}"] + ([f"localhost:{port}"] if host in ("127.0.0.1", "localhost") else [])
+    if host in ("0.0.0.0", "::", ""):  # every address of this machine: pages from any of them may connect
+        origins = [f"*:{port}"]
     app = Application(FunctionHandler(make_document(subject, start, front=front, baseline=baseline)))
     server = Server({"/": app}, address=host, port=port, allow_websocket_origin=origins, num_procs=1)
     server.start()
