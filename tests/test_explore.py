@@ -166,3 +166,16 @@ def test_a_port_in_use_is_one_line(capsys):
         assert main(["explore", "jansen", "--no-browser", "--port", str(port)]) == 2
     message = capsys.readouterr().err
     assert f"port {port}" in message and message.count("\n") == 1
+
+
+def test_a_page_never_starts_blank(jansen):
+    from linkwear.explore.app import ExplorerApp
+
+    start = jansen.start()
+    link = ExplorerApp(jansen, start, query=model.parse_query_string("b=80"))  # a link to a design that fails
+    assert link.view.ok and link.view.design == start and link.design.lengths_mm[1] == 80.0
+    assert "step J2" in link.fail_label.text
+    failing = ExplorerApp(jansen, start.with_length(1, 80.0))  # a starting design that fails
+    assert failing.view.ok and failing.view.design.lengths_mm == start.lengths_mm
+    bad = ExplorerApp(jansen, start, query=model.parse_query_string("zz=3"))
+    assert bad.view.design == start and "zz" in bad.status.text

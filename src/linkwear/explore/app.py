@@ -116,10 +116,22 @@ class ExplorerApp:
         self._pending = False
         self._play = None
         self.doc = None
+        self._query_error = ""
         first = self._from_query(start, query)
         self._build_controls(first)
         self._build_views()
-        self._show(first, baseline=baseline or start)
+        self._show_first(start, first, baseline or start)
+
+    def _show_first(self, start: Design, first: Design, baseline: Design):
+        """Show ``first`` (the link's design) with a good design drawn: ``start``, or if that does not assemble
+        either, the mechanism's own lengths at the same mode, speed and load. The page never starts blank."""
+        self._show(start, baseline=baseline)
+        if self.view is None:
+            own = self.subject.start(assembly=start.assembly, speed_rev_s=start.speed_rev_s, load_N=start.load_N)
+            self._show(own)
+            self._show(start)
+        if first != start:
+            self._show(first)
 
     # ------------------------------------------------------------------ building
     def _build_controls(self, design: Design):
@@ -521,7 +533,7 @@ class ExplorerApp:
             self._draw_all()
             if baseline is not None:
                 self._draw_ghost()
-            _say(self.status, html.escape(getattr(self, "_query_error", "")))
+            _say(self.status, html.escape(self._query_error))
             self._query_error = ""
         else:
             self._draw_failure(view)
