@@ -16,4 +16,5 @@ MODULES = (
     "materials",
     "service",
     "export",
+    "explore",
 )
