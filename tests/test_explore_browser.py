@@ -234,3 +234,29 @@ def test_the_exported_dxf_downloads_and_its_holes_are_the_link_lengths(page, tmp
     # every link between two joints (h and i end at the foot point, a plate corner with no hole)
     for name in ("b", "c", "d", "e", "f", "g", "j", "k", "m"):
         assert np.abs(distances - BASE[name]).min() <= 1e-6, name
+
+
+def test_an_exported_svg_opens_in_chromium_with_no_two_parts_overlapping(browser, tmp_path):
+    """The whole 12-leg machine's sheet, as chromium lays it out: every part's outline has a box (it rendered),
+    there are as many as the parts list counts, and no two boxes overlap (the browser's geometry, not ours)."""
+    import csv
+
+    assert main(["export", "strandbeest-12", "--out", str(tmp_path), "--format", "svg"]) == 0
+    svg = tmp_path / "strandbeest-12-parts.svg"
+    with (tmp_path / "strandbeest-12-parts.csv").open(encoding="utf-8") as fh:
+        pieces = sum(int(row["count"]) for row in csv.DictReader(fh))
+    context = browser.new_context()
+    page = context.new_page()
+    problems = []
+    page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+    page.goto(svg.resolve().as_uri())
+    boxes = page.evaluate(
+        """() => Array.from(document.querySelectorAll('#OUTLINE > *')).map((e) => {
+             const b = e.getBBox(); return [b.x, b.y, b.x + b.width, b.y + b.height]; })"""
+    )
+    context.close()
+    assert not problems, problems
+    assert len(boxes) == pieces and all(x1 > x0 and y1 > y0 for x0, y0, x1, y1 in boxes)
+    for i, (ax0, ay0, ax1, ay1) in enumerate(boxes):
+        for bx0, by0, bx1, by1 in boxes[i + 1 :]:
+            assert ax1 <= bx0 or bx1 <= ax0 or ay1 <= by0 or by1 <= ay0, "two parts overlap on the sheet"

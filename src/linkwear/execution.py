@@ -257,8 +257,6 @@ class Executor:
     def _dask_completed(self, function, chunks, args):
         """As :meth:`_pool_completed`, on the cluster; asks every :data:`POLL` seconds whether it still has workers
         (ClusterError after ``worker_timeout`` seconds without any)."""
-        from distributed import wait
-
         n = len(chunks)
         futures = self._client.map(
             _on_worker,
@@ -268,15 +266,17 @@ class Executor:
             key=task_keys(function, chunks, args),
             retries=RETRIES,
         )
-        index, pending, idle_since = {f: i for i, f in enumerate(futures)}, set(futures), None
+        index = {f: i for i, f in enumerate(futures)}
+        pending, idle_since, checked = set(futures), None, time.monotonic()
         try:
             while pending:
-                try:
-                    done, pending = wait(list(pending), timeout=POLL, return_when="FIRST_COMPLETED")
-                except TimeoutError:
-                    idle_since = self._check_workers(idle_since)
-                    continue
-                yield from _results_first(set(done), index)
+                done = {f for f in pending if f.done()}
+                pending -= done
+                yield from _results_first(done, index)
+                if not done:
+                    time.sleep(0.01)
+                if pending and time.monotonic() - checked >= POLL:
+                    idle_since, checked = self._check_workers(idle_since), time.monotonic()
         except (LinkwearError, GeneratorExit):
             raise
         except Exception as exc:
