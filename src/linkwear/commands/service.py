@@ -117,16 +117,19 @@ def _pins(args, mech, lengths, assembly, settings) -> tuple:
 
 
 class Progress:
-    """``members: 5/16 (2 min)`` on stderr after each batch of members."""
+    """``ensemble: 5/16 members (2.1 min, about 4.6 min left)`` on stderr as each member comes back."""
 
     def __init__(self, label: str):
-        self.label, self.start = label, time.monotonic()
+        self.label, self.start, self.first = label, time.monotonic(), None
 
     def __call__(self, done: int, total: int):
+        if self.first is None:
+            self.first = done - 1  # members read back from a checkpoint do not count for the estimate
         minutes = (time.monotonic() - self.start) / 60.0
-        print(
-            f"linkwear service: {self.label}: {done}/{total} members ({minutes:.1f} min)", file=sys.stderr, flush=True
-        )
+        fresh = max(1, done - self.first)
+        left = "" if done >= total else f", about {minutes / fresh * (total - done):.1f} min left"
+        line = f"linkwear service: {self.label}: {done}/{total} members ({minutes:.1f} min{left})"
+        print(line, file=sys.stderr, flush=True)
 
 
 def cmd_service(args) -> int:
