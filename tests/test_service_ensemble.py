@@ -161,7 +161,7 @@ CLI = "import sys; from linkwear.cli import main; sys.exit(main(sys.argv[1:]))"
 
 def test_a_killed_command_resumes_to_the_result_of_an_uninterrupted_one(tmp_path):
     env = {**os.environ, "LINKWEAR_PROGRESS": "0"}
-    args = [*SERVICE[:-4], "--ensemble", "3", "--workers", "1"]
+    args = [*SERVICE[:7], "0.5", "--cycles-per-block", "0.5", "--ensemble", "3", "--workers", "1"]
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert main([*args, "--out", str(whole)]) == 0
     proc = subprocess.Popen(
